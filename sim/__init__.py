@@ -42,18 +42,22 @@ def make_vector_env(
     *,
     options: SimOptions | None = None,
     reuse_obs_buffer: bool = False,
+    obs_dtype: str = "float32",
     **kwargs: Any,
 ) -> VectorEnv:
     """B environments stepped at once with automatic reset (same options as :func:`make_env`).
 
     A list of ``num_envs`` scenarios pins scenario i to env i. ``reuse_obs_buffer=True`` returns
     the same observation array every step (faster; copy it if you keep it past the next step).
+    ``obs_dtype="uint8"`` returns the lossless fixed-point encoding of the same observations
+    (``value * uavfleet.core.OBS_FIXED_POINT``, a quarter of the bytes; divide by 12 to read).
     """
     return VectorEnv(
         resolve_source(spec_or_scenarios),
         num_envs,
         make_options(options, **kwargs),
         reuse_obs_buffer=reuse_obs_buffer,
+        obs_dtype=obs_dtype,
     )
 
 

@@ -7,6 +7,7 @@ Environment ``i`` of a vector env reset with ``seed=s`` replays exactly what
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -17,13 +18,16 @@ from sim.world import EpisodeStats, SimOptions, World, state_channel_names
 from uavfleet.core.observation import NUM_CHANNELS
 from uavfleet.core.scenario import Scenario
 
+#: Observation encodings the batched env can return (see :func:`sim.make_vector_env`).
+OBS_DTYPES = ("float32", "uint8")
+
 
 @dataclass
 class VectorStep:
     """One batched step. ``obs`` holds, for environments that ended this step, the first
     observation of their next episode; ``coverage`` is measured before that reset."""
 
-    obs: npt.NDArray[np.float32]  # [B, N, 7, H, W]
+    obs: npt.NDArray[Any]  # [B, N, 7, H, W], float32 or the uint8 fixed-point encoding
     rewards: npt.NDArray[np.float32]  # [B, N]
     terminated: npt.NDArray[np.bool_]  # [B]
     truncated: npt.NDArray[np.bool_]  # [B]
@@ -46,9 +50,15 @@ class VectorEnv:
         options: SimOptions,
         *,
         reuse_obs_buffer: bool = False,
+        obs_dtype: str = "float32",
     ) -> None:
         if num_envs < 1:
             raise SimConfigError(f"num_envs must be >= 1, got {num_envs}")
+        if obs_dtype not in OBS_DTYPES:
+            raise SimConfigError(
+                f"obs_dtype must be one of {', '.join(OBS_DTYPES)}, got {obs_dtype!r}"
+            )
+        self.obs_dtype = np.dtype(obs_dtype)
         self.source = resolve_source(source)
         self.options = options
         self.num_envs = int(num_envs)
@@ -63,12 +73,12 @@ class VectorEnv:
         self.scenarios: list[Scenario | None] = [None] * self.num_envs
         # A reused buffer saves allocation and page faults but is overwritten by the next step.
         self._reuse = reuse_obs_buffer
-        self._obs_buf: npt.NDArray[np.float32] | None = None
+        self._obs_buf: npt.NDArray[Any] | None = None
         self._started = False
 
     # ------------------------------------------------------------------ API
 
-    def reset(self, seed: int | None = None) -> npt.NDArray[np.float32]:
+    def reset(self, seed: int | None = None) -> npt.NDArray[Any]:
         """Start a new episode in every environment; returns ``float32 [B, N, 7, H, W]``."""
         self._rngs = seed_generators(seed, self.num_envs)
         self._episode[:] = 0
@@ -117,11 +127,11 @@ class VectorEnv:
         self.scenarios[b] = scn
         self.world.load(b, scn, self._rngs[b])
 
-    def _observe(self) -> npt.NDArray[np.float32]:
+    def _observe(self) -> npt.NDArray[Any]:
         if not self._reuse:
-            return self.world.observe()
+            return self.world.observe(dtype=self.obs_dtype)
         if self._obs_buf is None:
             self._obs_buf = np.empty(
-                (self.num_envs, self.num_agents, *self.obs_shape), dtype=np.float32
+                (self.num_envs, self.num_agents, *self.obs_shape), dtype=self.obs_dtype
             )
         return self.world.observe(out=self._obs_buf)

@@ -266,8 +266,11 @@ class World:
         kernels.action_masks(self.pos, self.phase, self.nbr, self.base_flat, mask)
         return mask
 
-    def observe(self, out: npt.NDArray[np.float32] | None = None) -> npt.NDArray[np.float32]:
-        """Every agent's observation ``float32 [B, N, 7, H, W]`` through the one builder."""
+    def observe(
+        self, out: npt.NDArray[Any] | None = None, dtype: npt.DTypeLike = np.float32
+    ) -> npt.NDArray[Any]:
+        """Every agent's observation ``[B, N, 7, H, W]`` through the one builder (``float32``,
+        or its ``uint8`` fixed-point encoding; ``out``'s dtype wins when given)."""
         B, M, H, W = self.B, self.M, self.H, self.W
         explored = self.explored.reshape(B, M, H, W)
         q = self.options.obs_noise
@@ -282,6 +285,7 @@ class World:
             self.phase,
             self.base,
             out=out,
+            dtype=dtype,
         )
 
     def state(self) -> npt.NDArray[np.float32]:

@@ -2,6 +2,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from uavfleet.core import (
     Scenario,
@@ -86,6 +88,37 @@ def test_generation_is_seeded_and_connected(starts):
     if starts == "base":
         assert a.starts[0] == a.base
         assert max(dist[s] for s in a.starts) <= 3
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    rows=st.integers(1, 24),
+    cols=st.integers(1, 24),
+    density=st.floats(0.0, 0.6),
+    agents=st.integers(1, 5),
+    starts=st.sampled_from(["random", "base"]),
+)
+def test_generated_and_padded_scenarios_pass_the_full_validation(
+    seed, rows, cols, density, agents, starts
+):
+    # The generator and padding skip validate() for speed; they must never need it.
+    try:
+        scn = generate_scenario(
+            np.random.default_rng(seed), rows, cols, density, agents, starts=starts
+        )
+    except ScenarioError:
+        return  # too small or too dense for the agents: refused, never invalid
+    for candidate in (scn, scn.padded(rows + 3, cols + 1)):
+        rebuilt = Scenario(
+            candidate.name,
+            candidate.obstacles,
+            candidate.starts,
+            candidate.base,
+            candidate.max_steps,
+        )
+        assert rebuilt.to_dict() == candidate.to_dict()
+        assert not candidate.obstacles.flags.writeable
 
 
 def test_padding_keeps_the_origin_and_blocks_the_rest():

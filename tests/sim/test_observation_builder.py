@@ -5,7 +5,12 @@ import numpy as np
 import pytest
 
 from uavfleet.core.fusion import frontier_of
-from uavfleet.core.observation import PHASE_VALUES, VISIT_NORM, build_observations
+from uavfleet.core.observation import (
+    OBS_FIXED_POINT,
+    PHASE_VALUES,
+    VISIT_NORM,
+    build_observations,
+)
 
 
 def oracle(obstacles, explored, lfusion, positions, phases, base):
@@ -81,3 +86,49 @@ def test_builder_with_two_batch_axes_and_no_batch():
             base[1, 2],
         ),
     )
+
+
+@pytest.mark.parametrize("maps", [1, 3])
+def test_uint8_encoding_is_the_float_observation_in_twelfths(maps):
+    rng = np.random.default_rng(10 + maps)
+    b, n, h, w = 4, 3, 5, 6
+    obstacles = rng.random((b, h, w)) < 0.2
+    explored = rng.random((b, maps, h, w)) < 0.5
+    lfusion = rng.integers(0, 9, (b, maps, h, w)).astype(np.int32)
+    positions = np.stack([rng.integers(0, h, (b, n)), rng.integers(0, w, (b, n))], axis=-1)
+    positions[0] = [[2, 2], [2, 2], [2, 2]]  # teammate counts above 1 scale too
+    phases = rng.integers(0, 3, (b, n))
+    base = np.stack([rng.integers(0, h, b), rng.integers(0, w, b)], axis=-1)
+    args = (obstacles, explored, lfusion, positions, phases, base)
+    floats = build_observations(*args)
+    fixed = build_observations(*args, dtype=np.uint8)
+    assert fixed.dtype == np.uint8
+    np.testing.assert_array_equal(fixed.astype(np.float32) / OBS_FIXED_POINT, floats)
+    # the output buffer's dtype decides; a reused buffer is overwritten completely
+    buf = np.full(fixed.shape, 255, np.uint8)
+    np.testing.assert_array_equal(build_observations(*args, out=buf), fixed)
+    with pytest.raises(TypeError, match="float32 or uint8"):
+        build_observations(*args, dtype=np.float64)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"comm": "per-agent", "comm_loss": 0.3, "comm_delay": 2}, {"obs_noise": 0.05}],
+    ids=["shared", "per-agent", "noise"],
+)
+def test_vector_env_uint8_observations_match_float32_step_by_step(options):
+    import sim
+
+    spec = "random:9x11:0.15:3:steps=60"
+    a = sim.make_vector_env(spec, num_envs=5, **options)
+    b = sim.make_vector_env(spec, num_envs=5, obs_dtype="uint8", reuse_obs_buffer=True, **options)
+    oa, ob = a.reset(seed=4), b.reset(seed=4)
+    rng = np.random.default_rng(0)
+    for _ in range(130):  # past the 60-step budget: automatic resets included
+        np.testing.assert_array_equal(ob.astype(np.float32) / OBS_FIXED_POINT, oa)
+        actions = rng.integers(0, 5, (5, 3))
+        sa, sb = a.step(actions), b.step(actions)
+        np.testing.assert_array_equal(sa.rewards, sb.rewards)
+        oa, ob = sa.obs, sb.obs
+    with pytest.raises(sim.SimConfigError, match="obs_dtype"):
+        sim.make_vector_env(spec, num_envs=1, obs_dtype="float16")

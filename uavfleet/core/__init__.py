@@ -15,6 +15,7 @@ from uavfleet.core.grid import (
 from uavfleet.core.observation import (
     NUM_CHANNELS,
     OBS_CHANNELS,
+    OBS_FIXED_POINT,
     OBS_SPEC_VERSION,
     PHASE_VALUES,
     VISIT_NORM,
@@ -51,6 +52,7 @@ __all__ = [
     "NUM_ACTIONS",
     "NUM_CHANNELS",
     "OBS_CHANNELS",
+    "OBS_FIXED_POINT",
     "OBS_SPEC_VERSION",
     "PHASE_VALUES",
     "UNREACHABLE",

@@ -13,6 +13,11 @@ Channels (``float32 [C, H, W]``, in this order; see docs/observation.md):
 
 The builder is vectorized over any leading batch axes (environments), so the batched simulator
 and a single agent in flight call the very same function.
+
+Besides ``float32`` it writes a lossless ``uint8`` encoding, ``value * OBS_FIXED_POINT``: every
+channel value is a multiple of 1/12 (0/1 maps, visits in quarters, phases in thirds), so
+``uint8 / 12`` gives back the float32 observation bit for bit, at a quarter of the bytes. The
+batched simulator offers it for training (``obs_dtype="uint8"``); flight uses float32.
 """
 
 from __future__ import annotations
@@ -51,6 +56,10 @@ class Phase(IntEnum):
 PHASE_VALUES = np.array([1.0 / 3.0, 2.0 / 3.0, 1.0], dtype=np.float32)
 _VISIT_CAP = int(VISIT_NORM)
 assert _VISIT_CAP == VISIT_NORM, "the visitation cap is a whole number of visits"
+#: ``uint8`` observations hold ``value * OBS_FIXED_POINT`` (exact: quarters and thirds).
+OBS_FIXED_POINT = 12
+OBS_DTYPES = (np.dtype(np.float32), np.dtype(np.uint8))
+_PHASE_FIXED = np.rint(PHASE_VALUES * OBS_FIXED_POINT).astype(np.uint8)
 
 
 def build_observations(
@@ -60,9 +69,11 @@ def build_observations(
     positions: npt.NDArray[np.integer],
     phases: npt.NDArray[np.integer],
     base: npt.NDArray[np.integer],
-    out: npt.NDArray[np.float32] | None = None,
-) -> npt.NDArray[np.float32]:
-    """Observations for every agent, ``float32 [..., N, 7, H, W]``.
+    out: npt.NDArray[Any] | None = None,
+    dtype: npt.DTypeLike = np.float32,
+) -> npt.NDArray[Any]:
+    """Observations for every agent, ``float32 [..., N, 7, H, W]`` (or the ``uint8`` fixed-point
+    encoding with ``dtype=np.uint8``; ``out``'s dtype wins when it is given).
 
     Shapes, with ``...`` any batch axes (environments) and N agents:
     ``obstacles [..., H, W]``; ``explored [..., N, H, W]`` and ``lfusion [..., N, H, W]``, each
@@ -76,9 +87,16 @@ def build_observations(
     hw = h * w
     c = len(OBS_CHANNELS)
     if out is None:
-        out = np.empty((*batch, n, c, h, w), dtype=np.float32)
+        out = np.empty((*batch, n, c, h, w), dtype=dtype)
+    kind = out.dtype
+    if kind not in OBS_DTYPES:
+        raise TypeError(f"observations are float32 or uint8, not {kind}")
+    fixed = kind == np.uint8
+    one = OBS_FIXED_POINT if fixed else 1
     if not out.flags.c_contiguous:
-        out[...] = build_observations(obstacles, explored, lfusion, positions, phases, base)
+        out[...] = build_observations(
+            obstacles, explored, lfusion, positions, phases, base, dtype=kind
+        )
         return out
     e = math.prod(batch)
     m = max(np.shape(explored)[-3], np.shape(lfusion)[-3])
@@ -89,30 +107,35 @@ def build_observations(
     flat = out.reshape(e, n, c, hw)
     # The map channels are the same for every agent reading one map: fill them once per map
     # copy, then broadcast the whole block over the agents in one copy.
-    block = flat if m == n else np.empty((e, m, c, hw), dtype=np.float32)
+    block = flat if m == n else np.empty((e, m, c, hw), dtype=kind)
     # Positions: every agent's cell counted per environment goes into the teammates channel of
     # the block; below, each agent takes itself out of it and marks its self channel.
     cells = (positions[..., 0] * w + positions[..., 1]).reshape(e, n)
     env = np.arange(e)[:, None]
     counts = np.bincount((env * hw + cells).ravel(), minlength=e * hw)
     block[:, :, 0] = obst
-    block[:, :, 1] = 0.0
+    block[:, :, 1] = 0
     block[:, :, 2] = counts.reshape(e, 1, hw)
     block[:, :, 3] = expl
     block[:, :, 4] = frontier_of(expl.reshape(e, m, h, w), obst.reshape(e, 1, h, w)).reshape(
         e, m, hw
     )
-    block[:, :, 5] = np.minimum(lf, _VISIT_CAP)  # integer min: exact, cheaper than float64
-    block[:, :, 5] *= 1.0 / VISIT_NORM
-    block[:, :, 6] = 0.0
+    # integer min straight into the block: exact, and one pass instead of a temporary
+    np.minimum(lf, _VISIT_CAP, out=block[:, :, 5], casting="unsafe")
+    if fixed:
+        block[:, :, :5] *= OBS_FIXED_POINT  # channels 0-4 are 0/1 (and counts): one pass
+        block[:, :, 5] *= OBS_FIXED_POINT // _VISIT_CAP
+    else:
+        block[:, :, 5] *= 1.0 / VISIT_NORM
+    block[:, :, 6] = 0
     if block is not flat:
         flat[...] = block
     agent = np.arange(n)[None, :]
-    flat[env, agent, 1, cells] = 1.0
-    flat[env, agent, 2, cells] -= 1.0  # (env, agent) pairs are distinct: no lost updates
+    flat[env, agent, 1, cells] = one
+    flat[env, agent, 2, cells] -= one  # (env, agent) pairs are distinct: no lost updates
     base = np.asarray(base)
     base_cell = _fit(base[..., 0] * w + base[..., 1], batch).reshape(e, 1)
-    values = PHASE_VALUES[_fit(phases, (*batch, n)).reshape(e, n)]
+    values = (_PHASE_FIXED if fixed else PHASE_VALUES)[_fit(phases, (*batch, n)).reshape(e, n)]
     flat[env, agent, 6, base_cell] = values
     return out
 

@@ -46,12 +46,37 @@ class Scenario:
     max_steps: int
 
     def __post_init__(self) -> None:
+        self._normalize()
+        validate(self)
+
+    def _normalize(self) -> None:
         obstacles = np.asarray(self.obstacles, dtype=bool)
         obstacles.setflags(write=False)
         object.__setattr__(self, "obstacles", obstacles)
         object.__setattr__(self, "starts", tuple(Cell(int(r), int(c)) for r, c in self.starts))
         object.__setattr__(self, "base", Cell(int(self.base[0]), int(self.base[1])))
-        validate(self)
+
+    @classmethod
+    def _valid_by_construction(
+        cls,
+        name: str,
+        obstacles: npt.NDArray[np.bool_],
+        starts: tuple[Cell, ...],
+        base: Cell,
+        max_steps: int,
+    ) -> Scenario:
+        """A scenario from code that guarantees :func:`validate` would pass (the generator and
+        padding), without running its BFS again: the simulator draws a fresh map every reset,
+        and that second BFS was a third of the batched env's reset cost."""
+        scn = cls.__new__(cls)
+        for key, value in zip(
+            ("name", "obstacles", "starts", "base", "max_steps"),
+            (name, obstacles, starts, base, max_steps),
+            strict=True,
+        ):
+            object.__setattr__(scn, key, value)
+        scn._normalize()
+        return scn
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -96,7 +121,10 @@ class Scenario:
             return self
         obstacles = np.ones((rows, cols), dtype=bool)
         obstacles[:h, :w] = self.obstacles
-        return Scenario(self.name, obstacles, self.starts, self.base, self.max_steps)
+        # Padding adds only obstacles around a valid scenario: still valid.
+        return Scenario._valid_by_construction(
+            self.name, obstacles, self.starts, self.base, self.max_steps
+        )
 
 
 def lower_bound(free_cells: int, num_agents: int) -> int:
@@ -294,7 +322,10 @@ def generate_scenario(
         start_cells = tuple(Cell(*map(int, free[i])) for i in order[:num_agents])
     else:
         raise ScenarioError(f"unknown start mode {starts!r}; use 'random' or 'base'")
-    return Scenario(name, obstacles, start_cells, base, max_steps)
+    if max_steps <= 0:
+        raise ScenarioError(f"max_steps must be positive, got {max_steps}")
+    # One connected free component, distinct free starts and base: valid by construction.
+    return Scenario._valid_by_construction(name, obstacles, start_cells, base, max_steps)
 
 
 # --------------------------------------------------------------------------- spec strings

@@ -11,6 +11,7 @@ import math
 import shlex
 import sys
 from pathlib import Path
+from typing import Any
 
 from uavfleet.train.config import PRESETS, build_config, field_docs, init_fields, to_toml
 
@@ -83,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         from tqdm import tqdm
 
         bar = tqdm(
-            total=cfg.num_updates * cfg.num_envs * cfg.num_steps,
+            total=cfg.num_updates * cfg.num_envs * cfg.num_steps + cfg.imitation_total_steps,
             unit="step",
             unit_scale=True,
             dynamic_ncols=True,
@@ -107,6 +108,20 @@ def run(args: argparse.Namespace) -> int:
             )
             bar.refresh()
 
+    def on_imitation(row: dict[str, Any]) -> None:
+        # A round takes minutes: one line each, above the bar.
+        line = (
+            f"imitation round {int(row['round']) + 1}/{cfg.imitate_rounds} "
+            f"({'student' if row['student_flies'] else 'teacher'} flew): "
+            f"{int(row['samples'])} samples, accuracy {100 * row['imitation/accuracy']:.1f}%"
+        )
+        if bar is not None:
+            bar.n += int(row["env_steps"])
+            bar.write(line, file=sys.stderr)
+            bar.refresh()
+        else:
+            print(line, file=sys.stderr)
+
     try:
         result = train(
             cfg,
@@ -115,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
             command=command,
             export=not args.no_export,
             on_update=on_update,
+            on_imitation=on_imitation,
         )
     finally:
         if bar is not None:

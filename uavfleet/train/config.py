@@ -41,7 +41,7 @@ class TrainConfig:
     env_weights: tuple[float, ...] = ()
     """share of the environments per spec in `env` (empty: equal shares)"""
     total_steps: int = 2_000_000
-    """total environment steps (each one moves every UAV once) over the whole run"""
+    """environment steps of PPO (each one moves every UAV once); the imitation rounds come on top"""
     num_envs: int = 64
     """number of parallel environments in the batched simulator"""
     num_steps: int = 64
@@ -68,6 +68,17 @@ class TrainConfig:
     budget) home by the shortest path"""
     rewards: Mapping[str, float] = field(default_factory=dict)
     """overrides of sim.RewardConfig fields, e.g. {new_cell = 1.0}"""
+
+    # --- imitation before PPO (DAgger, see docs/training.md)
+    imitate_teacher: str = ""
+    """baseline whose actions the actor imitates before PPO starts ('' for none), e.g.
+    'greedy-noholes'"""
+    imitate_rounds: int = 4
+    """DAgger rounds: the teacher flies the first, the student the later ones (teacher labels)"""
+    imitate_steps: int = 32_000
+    """environment steps collected per imitation round"""
+    imitate_epochs: int = 3
+    """passes over all imitation data gathered so far after each round"""
 
     # --- algorithm
     mode: str = "shared"
@@ -164,12 +175,21 @@ class TrainConfig:
         _set(self, "num_agents", n)
         _set(self, "grid_shape", shapes.pop())
         _set(self, "batch_size", per_update * n)
-        _set(self, "num_updates", max(1, self.total_steps // per_update))
+        # 0 updates only for imitation alone (total_steps = 0)
+        _set(self, "num_updates", max(min(1, self.total_steps), self.total_steps // per_update))
         if self.minibatch_size > self.batch_size:
             raise ConfigError(
                 f"minibatch_size = {self.minibatch_size}: larger than the batch "
                 f"({self.batch_size} = num_envs * num_steps * num_agents)"
             )
+
+    @property
+    def imitation_total_steps(self) -> int:
+        """Environment steps the DAgger rounds fly before PPO (0 without a teacher)."""
+        if not self.imitate_teacher:
+            return 0
+        per_round = max(1, self.imitate_steps // self.num_envs) * self.num_envs
+        return self.imitate_rounds * per_round
 
     @property
     def critic_uses_state(self) -> bool:
@@ -216,7 +236,11 @@ def _validate(cfg: TrainConfig) -> None:
     def bad(key: str, why: str) -> ConfigError:
         return ConfigError(f"{key} = {getattr(cfg, key)!r}: {why}")
 
-    positive = ("total_steps", "num_envs", "num_steps", "torch_threads", "checkpoint_every")
+    if cfg.total_steps < (0 if cfg.imitate_teacher else 1):
+        raise bad(
+            "total_steps", "must be at least 1 (0 only with imitate_teacher: imitation alone)"
+        )
+    positive = ("num_envs", "num_steps", "torch_threads", "checkpoint_every")
     for key in (*positive, "minibatch_size", "update_epochs"):
         if getattr(cfg, key) < 1:
             raise bad(key, "must be at least 1")
@@ -256,6 +280,14 @@ def _validate(cfg: TrainConfig) -> None:
         raise bad("shared_trunk", "a central critic reads the global state, not the actor's trunk")
     if cfg.share_experience and cfg.mode != "ippo":
         raise bad("share_experience", "only applies to mode = 'ippo' (shared modes pool anyway)")
+    for key in ("imitate_rounds", "imitate_steps", "imitate_epochs"):
+        if getattr(cfg, key) < 1:
+            raise bad(key, "must be at least 1")
+    if cfg.imitate_teacher:
+        from uavfleet.baselines import BASELINE_NAMES
+
+        if cfg.imitate_teacher not in BASELINE_NAMES:
+            raise bad("imitate_teacher", f"must be '' or one of {', '.join(BASELINE_NAMES)}")
     if not all(isinstance(v, int | float) for v in dict(cfg.rewards).values()):
         raise bad("rewards", "values must be numbers")
 

@@ -51,6 +51,11 @@ class ConcatVectorEnv:
         for env in self.envs:
             _relink_views(env)
 
+    @property
+    def scenarios(self) -> list[Any]:
+        """The scenario each environment is playing now."""
+        return [scn for env in self.envs for scn in env.scenarios]
+
     def reset(self, seed: int) -> npt.NDArray[np.float32]:
         return np.concatenate([env.reset(seed + 7919 * i) for i, env in enumerate(self.envs)])
 

@@ -64,11 +64,18 @@ def policy_module(nets: Any) -> nn.Module:
 
 
 def algorithm_name(cfg: TrainConfig) -> str:
+    """E.g. ``ppo-parameter-sharing``, or ``dagger(greedy-noholes)+ppo-parameter-sharing`` for
+    a run that imitated a baseline first (``dagger(greedy-noholes)`` alone with no PPO steps)."""
     if cfg.mode == "ippo":
-        return "ippo+shared-experience" if cfg.share_experience else "ippo"
-    if cfg.mode == "mappo":
-        return "mappo" if cfg.share_actor else "mappo-per-agent-actors"
-    return "ppo-parameter-sharing"
+        ppo = "ippo+shared-experience" if cfg.share_experience else "ippo"
+    elif cfg.mode == "mappo":
+        ppo = "mappo" if cfg.share_actor else "mappo-per-agent-actors"
+    else:
+        ppo = "ppo-parameter-sharing"
+    if not cfg.imitate_teacher:
+        return ppo
+    dagger = f"dagger({cfg.imitate_teacher})"
+    return f"{dagger}+{ppo}" if cfg.total_steps else dagger
 
 
 def script(module: nn.Module) -> torch.jit.ScriptModule:

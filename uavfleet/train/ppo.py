@@ -20,6 +20,7 @@ import io
 import logging
 import math
 import pickle
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -47,6 +48,8 @@ from uavfleet.train.networks import (
 log = logging.getLogger(__name__)
 
 CHECKPOINT_NAME = "checkpoint.pt"
+IMITATION_CHECKPOINT = "imitation.pt"
+IMITATION_LOG = "imitation.csv"
 CHECKPOINT_VERSION = 1
 
 
@@ -117,13 +120,16 @@ class MultiAgentNets(nn.Module):
         y: torch.Tensor = net(self._fmt(x.reshape(-1, *x.shape[-3:])))
         return y.reshape(*lead, y.shape[-1])
 
-    def _both(self, k: int, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Logits and value of actor k with its value head (shared trunk), ``x [..., C, H, W]``."""
+    def _both(
+        self, k: int, x: torch.Tensor, detach_trunk: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Logits and value of actor k with its value head (shared trunk), ``x [..., C, H, W]``;
+        ``detach_trunk``: the value loss trains the head only, not the actor's features."""
         lead = x.shape[:-3]
         actor = cast(ConvNet, self.actors[k])
         f = actor.features(self._fmt(x.reshape(-1, *x.shape[-3:])))
         logits = actor.out_layer()(f)
-        value = self.value_heads[k](f)
+        value = self.value_heads[k](f.detach() if detach_trunk else f)
         return logits.reshape(*lead, -1), value.reshape(lead)
 
     def logits(self, obs: torch.Tensor) -> torch.Tensor:
@@ -137,13 +143,13 @@ class MultiAgentNets(nn.Module):
         return self.logits_and_values(obs, state)[1]
 
     def logits_and_values(
-        self, obs: torch.Tensor, state: torch.Tensor | None
+        self, obs: torch.Tensor, state: torch.Tensor | None, detach_trunk: bool = False
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Own-policy logits ``[M, N, 5]`` and own-critic values ``[M, N]``."""
         if self.shared_trunk:
             if len(self.actors) == 1:
-                return self._both(0, obs)
-            pairs = [self._both(k, obs[:, k]) for k in range(len(self.actors))]
+                return self._both(0, obs, detach_trunk)
+            pairs = [self._both(k, obs[:, k], detach_trunk) for k in range(len(self.actors))]
             return torch.stack([p[0] for p in pairs], 1), torch.stack([p[1] for p in pairs], 1)
         logits = self.logits(obs)
         if self.central:
@@ -245,6 +251,8 @@ class Trainer:
         )
         self.update = 0
         self.global_step = 0
+        self.imitated = False
+        """the DAgger rounds of ``cfg.imitate_teacher`` are done (they run once, before PPO)"""
         self.wall_time_prev = 0.0
         self.next_obs: torch.Tensor | None = None
         self.next_masks: torch.Tensor | None = None
@@ -433,6 +441,7 @@ class Trainer:
             "config": self.cfg.to_dict(),
             "update": self.update,
             "global_step": self.global_step,
+            "imitated": self.imitated,
             "wall_time_s": wall_time_s,
             "nets": self.nets.state_dict(),
             "optimizer": self.optimizer.state_dict(),
@@ -469,6 +478,7 @@ class Trainer:
         self.gen.set_state(state["torch_gen"])
         self.update = int(state["update"])
         self.global_step = int(state["global_step"])
+        self.imitated = bool(state.get("imitated", False))
         self.wall_time_prev = float(state["wall_time_s"])
         if state["env"] is not None:
             self.env = pickle.loads(state["env"])
@@ -476,6 +486,24 @@ class Trainer:
             self.next_state = state["next_state"]
         else:
             self._observe(self.env.reset(self.cfg.seed + self.update))
+
+    # ------------------------------------------------------------------ imitation
+
+    def _imitate(self, on_round: Callable[[dict[str, Any]], None] | None) -> None:
+        """DAgger from ``cfg.imitate_teacher``; its time counts as training time, its env steps
+        as training steps. Leaves ``DIR/imitation.csv`` and ``DIR/imitation.pt`` (the
+        checkpoint as PPO starts, exportable on its own)."""
+        from uavfleet.train.imitation import imitate, write_rounds
+
+        start = time.monotonic()
+        rows = imitate(self, on_round)
+        self.imitated = True
+        self.global_step += sum(int(r["env_steps"]) for r in rows)
+        self.wall_time_prev += time.monotonic() - start
+        write_rounds(rows, self.out_dir / IMITATION_LOG)
+        self.reset_env()  # PPO starts on fresh episodes
+        self.save_checkpoint(self.wall_time_prev)
+        shutil.copyfile(self.checkpoint_path, self.out_dir / IMITATION_CHECKPOINT)
 
     # ------------------------------------------------------------------ the loop
 
@@ -485,6 +513,7 @@ class Trainer:
         resume: bool = False,
         export: bool = True,
         on_update: Callable[[dict[str, float]], None] | None = None,
+        on_imitation: Callable[[dict[str, Any]], None] | None = None,
     ) -> RunResult:
         cfg = self.cfg
         torch.set_num_threads(cfg.torch_threads)
@@ -499,10 +528,12 @@ class Trainer:
         else:
             metrics.start()
             self.reset_env()
+        if cfg.imitate_teacher and not self.imitated:
+            self._imitate(on_imitation)
         start = time.monotonic()
         last: dict[str, float] = {}
         while True:
-            frac_done = self.update / cfg.num_updates
+            frac_done = self.update / cfg.num_updates if cfg.num_updates else 1.0
             if cfg.time_limit_s is not None:
                 spent = self.wall_time_prev + time.monotonic() - start
                 frac_done = max(frac_done, spent / cfg.time_limit_s)
@@ -607,7 +638,8 @@ def train(
     command: str = "",
     export: bool = True,
     on_update: Callable[[dict[str, float]], None] | None = None,
+    on_imitation: Callable[[dict[str, Any]], None] | None = None,
 ) -> RunResult:
     """Train, log, checkpoint and export; see :class:`Trainer`."""
     trainer = Trainer(cfg, out_dir, env=env, command=command)
-    return trainer.run(resume=resume, export=export, on_update=on_update)
+    return trainer.run(resume=resume, export=export, on_update=on_update, on_imitation=on_imitation)

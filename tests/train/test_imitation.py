@@ -1,0 +1,110 @@
+"""DAgger before PPO: returns, the student learning the teacher, the run's files and resume."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from uavfleet.cli import main
+from uavfleet.core import OBS_FIXED_POINT
+from uavfleet.train.config import ConfigError, from_dict
+from uavfleet.train.imitation import DaggerCollector, discounted_returns, fit
+from uavfleet.train.networks import masked_logits
+from uavfleet.train.ppo import IMITATION_CHECKPOINT, Trainer, load_checkpoint_file, train
+
+from .conftest import TINY
+
+IMITATE = {
+    **TINY,
+    "imitate_teacher": "greedy-noholes",
+    "imitate_rounds": 2,
+    "imitate_steps": 8 * 40,
+    "imitate_epochs": 2,
+}
+
+
+def test_discounted_returns_stop_at_episode_ends():
+    rewards = np.array([[[1.0]], [[2.0]], [[4.0]], [[8.0]]], dtype=np.float32)  # T=4, B=1, N=1
+    dones = np.array([[False], [True], [False], [False]])
+    got = discounted_returns(rewards, dones, 0.5)[:, 0, 0]
+    # step 1 ends its episode: step 0 sees 1 + 0.5 * 2, step 1 only 2; the cut-off tail is
+    # bootstrapped with 0
+    np.testing.assert_allclose(got, [2.0, 2.0, 8.0, 8.0])
+
+
+def _agreement(trainer: Trainer, data) -> float:
+    with torch.no_grad():
+        obs = torch.from_numpy(data.obs).float() / OBS_FIXED_POINT
+        logits = trainer.nets.logits(obs.unsqueeze(1)).squeeze(1)
+        logits = masked_logits(logits, torch.from_numpy(data.masks))
+    return float((logits.argmax(-1).numpy() == data.actions).mean())
+
+
+def test_the_student_learns_the_teachers_choices():
+    cfg = from_dict({**IMITATE, "conv_channels": [16, 16], "hidden": [64], "learning_rate": 3e-3})
+    trainer = Trainer(cfg, "unused")
+    collector = DaggerCollector(trainer, "greedy-noholes")
+    train_set = collector.collect(8 * 150, student_flies=False)
+    held_out = collector.collect(8 * 40, student_flies=False)
+    assert len(train_set) > 1000
+    # only exploring UAVs are labelled, observations are exact multiples of 1/12
+    assert train_set.obs.dtype == np.uint8 and train_set.obs.max() == OBS_FIXED_POINT
+    before = _agreement(trainer, held_out)
+    stats = fit(trainer, train_set, epochs=12, vf_coef=0.5)
+    after = _agreement(trainer, held_out)
+    assert after > before + 0.2 and after > 0.6, (before, after)
+    assert stats["imitation/accuracy"] > 0.6
+    # the student can fly the next round, and its samples are still the teacher's labels
+    flown = collector.collect(8 * 20, student_flies=True)
+    assert flown.env_steps == 8 * 20 and len(flown) > 0
+
+
+def test_imitation_alone_writes_its_files_exports_and_resumes_without_redoing(tmp_path):
+    out = tmp_path / "run"
+    code = main(
+        [
+            "train",
+            "--env",
+            "random:6x6:0.0:2:steps=20",
+            "--out",
+            str(out),
+            "--total-steps",
+            "0",
+            "--no-progress",
+            *(f"--set={k}={json.dumps(v)}" for k, v in IMITATE.items() if k != "env"),
+        ]
+    )
+    assert code == 0
+    rows = (out / "imitation.csv").read_text().splitlines()
+    assert len(rows) == 1 + IMITATE["imitate_rounds"]
+    assert rows[0].startswith("round,env_steps,samples,student_flies")
+    card = json.loads((out / "policy" / "card.json").read_text())
+    assert card["algorithm"] == "dagger(greedy-noholes)"
+    assert card["config"]["imitate_teacher"] == "greedy-noholes"
+    state = load_checkpoint_file(out / IMITATION_CHECKPOINT)
+    assert state["imitated"] and state["update"] == 0
+    assert state["global_step"] == 2 * 320
+
+    # imitation then PPO in one run; a resumed run does not fly the rounds again
+    cfg = from_dict({**IMITATE, "total_steps": 8 * 16 * 2})
+    result = train(cfg, tmp_path / "both", export=False)
+    assert result.updates == 2
+    assert result.global_step == 2 * 320 + 2 * 8 * 16
+    assert (tmp_path / "both" / IMITATION_CHECKPOINT).exists()
+    longer = cfg.replace(total_steps=8 * 16 * 3)
+    resumed = train(longer, tmp_path / "both", resume=True, export=False)
+    assert resumed.updates == 3
+    assert resumed.global_step == 2 * 320 + 3 * 8 * 16
+
+
+def test_imitation_settings_are_checked():
+    with pytest.raises(ConfigError, match="imitate_teacher"):
+        from_dict({**IMITATE, "imitate_teacher": "oracle"})
+    with pytest.raises(ConfigError, match="total_steps"):
+        from_dict({**TINY, "total_steps": 0})
+    with pytest.raises(ConfigError, match="imitate_rounds"):
+        from_dict({**IMITATE, "imitate_rounds": 0})
+    assert from_dict({**IMITATE, "total_steps": 0}).num_updates == 0
