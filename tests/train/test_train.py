@@ -97,6 +97,22 @@ def test_resume_continues_exactly(tmp_path, tiny_config):
         torch.testing.assert_close(sa[name], sb[name])
 
 
+def test_resume_survives_an_environment_that_no_longer_unpickles(tmp_path, tiny_config, caplog):
+    # A checkpoint written before a change to the simulator's classes: the pickled env fails to
+    # load; the nets, optimizer and counters still resume, on freshly seeded episodes.
+    cfg = tiny_config.replace(total_steps=8 * 16 * 3, checkpoint_every=1)
+    train(cfg.replace(total_steps=8 * 16 * 2), tmp_path, export=False)
+    path = tmp_path / "checkpoint.pt"
+    state = torch.load(path, weights_only=False)
+    state["env"] = b"\x80\x04not a pickle of today's World"
+    torch.save(state, path)
+    with caplog.at_level("WARNING"):
+        resumed = Trainer(cfg, tmp_path).run(resume=True, export=False)
+    assert resumed.updates == 3 and resumed.global_step == 8 * 16 * 3
+    assert "fresh episodes" in caplog.text
+    assert len(read_metrics(tmp_path / "metrics.csv")) == 3
+
+
 def test_resume_refuses_another_config(tmp_path, tiny_config):
     train(tiny_config.replace(total_steps=8 * 16), tmp_path, export=False)
     with pytest.raises(TrainError, match="learning_rate"):

@@ -205,6 +205,19 @@ def _checkpoint_env(env: Any) -> bytes | None:
         return None
 
 
+def _restore_env(blob: bytes | None) -> Any | None:
+    """The checkpointed environment, or None when there is none or it no longer unpickles (a
+    checkpoint from before a change to the simulator's classes): the run then goes on with
+    freshly seeded episodes, so the resume is no longer exact, but nothing learned is lost."""
+    if blob is None:
+        return None
+    try:
+        return pickle.loads(blob)
+    except Exception as exc:
+        log.warning("checkpointed environment not restored (%s); resuming on fresh episodes", exc)
+        return None
+
+
 class Trainer:
     """One training run; :meth:`run` does the updates, writes metrics and checkpoints."""
 
@@ -480,8 +493,9 @@ class Trainer:
         self.global_step = int(state["global_step"])
         self.imitated = bool(state.get("imitated", False))
         self.wall_time_prev = float(state["wall_time_s"])
-        if state["env"] is not None:
-            self.env = pickle.loads(state["env"])
+        env = _restore_env(state["env"])
+        if env is not None:
+            self.env = env
             self.next_obs, self.next_masks = state["next_obs"], state["next_masks"]
             self.next_state = state["next_state"]
         else:
