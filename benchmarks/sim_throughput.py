@@ -4,6 +4,9 @@ reward term on, full observations).
 
     .venv/bin/python benchmarks/sim_throughput.py [--spec random:20x20:0.1:3] [--seconds 4]
 
+"uint8" rows use ``obs_dtype="uint8"``: the same observations in the builder's lossless
+fixed-point encoding (value * 12), a quarter of the bytes.
+
 Actions are uniform random over the 5 actions (the same for both envs), so episodes run to the
 500-step budget and the automatic reset (a fresh random map) is part of the measurement.
 "env-steps/cpu-s" divides by this process's CPU time instead of wall time: on a shared machine it
@@ -44,9 +47,9 @@ def bench_parallel(spec: str, seconds: float, seed: int) -> tuple[float, float, 
 
 
 def bench_vector(
-    spec: str, num_envs: int, seconds: float, seed: int, reuse: bool
+    spec: str, num_envs: int, seconds: float, seed: int, reuse: bool, obs_dtype: str
 ) -> tuple[float, float, int]:
-    venv = sim.make_vector_env(spec, num_envs=num_envs, reuse_obs_buffer=reuse)
+    venv = sim.make_vector_env(spec, num_envs=num_envs, reuse_obs_buffer=reuse, obs_dtype=obs_dtype)
     venv.reset(seed=seed)
     rng = np.random.default_rng(seed)
     actions = rng.integers(0, 5, (64, num_envs, venv.num_agents))
@@ -85,6 +88,7 @@ def bench_parts(spec: str, num_envs: int, seconds: float, seed: int) -> list[tup
     return [
         (f"rules kernel, B={num_envs}", kernel),
         (f"observations, B={num_envs}", per_call(lambda i: world.observe())),
+        (f"uint8 observations, B={num_envs}", per_call(lambda i: world.observe(dtype=np.uint8))),
         ("one reset (draw + load)", per_call(lambda i: venv._load(i % num_envs))),
     ]
 
@@ -101,16 +105,19 @@ def main() -> None:
         f"spec {args.spec}; python {platform.python_version()}, numpy {np.__version__}, "
         f"{os.cpu_count()} cpus, load average {load:.1f} at start"
     )
-    print(f"{'env':<28}{'env-steps/s':>14}{'agent-steps/s':>16}{'env-steps/cpu-s':>18}")
+    print(f"{'env':<34}{'env-steps/s':>14}{'agent-steps/s':>16}{'env-steps/cpu-s':>18}")
 
     def row(label: str, rate: float, per_cpu: float, n: int) -> None:
-        print(f"{label:<28}{rate:>14,.0f}{rate * n:>16,.0f}{per_cpu:>18,.0f}", flush=True)
+        print(f"{label:<34}{rate:>14,.0f}{rate * n:>16,.0f}{per_cpu:>18,.0f}", flush=True)
 
     row("ParallelEnv", *bench_parallel(args.spec, args.seconds, args.seed))
     for size in (int(s) for s in args.sizes.split(",")):
-        for reuse in (False, True):
-            label = f"vector B={size}" + (" (reused obs)" if reuse else "")
-            row(label, *bench_vector(args.spec, size, args.seconds, args.seed, reuse))
+        for obs_dtype in ("float32", "uint8"):
+            for reuse in (False, True):
+                label = f"vector B={size}" + (" uint8" if obs_dtype == "uint8" else "")
+                label += " (reused obs)" if reuse else ""
+                rate = bench_vector(args.spec, size, args.seconds, args.seed, reuse, obs_dtype)
+                row(label, *rate)
     print("breakdown (CPU time per call):")
     for label, us in bench_parts(args.spec, 256, args.seconds, args.seed):
         print(f"  {label:<30}{us:>10,.0f} us", flush=True)

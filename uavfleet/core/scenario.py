@@ -267,13 +267,18 @@ def _keep_largest_component(obstacles: npt.NDArray[np.bool_]) -> npt.NDArray[np.
     """Obstacles plus every free cell outside the largest free component (so free space is
     connected)."""
     remaining = ~obstacles
+    left = int(remaining.sum())
     best: npt.NDArray[np.bool_] | None = None
-    while remaining.any():
+    best_size = 0
+    # Stop once the best component outweighs every cell not yet labelled.
+    while left > best_size:
         seed = tuple(np.argwhere(remaining)[0])
         component = distance_from(obstacles, seed) >= 0
-        if best is None or component.sum() > best.sum():
-            best = component
+        size = int(component.sum())
+        if size > best_size:
+            best, best_size = component, size
         remaining &= ~component
+        left -= size
     if best is None:
         raise ScenarioError("the generated map has no free cell")
     return ~best
