@@ -13,7 +13,13 @@ from uavfleet.core import OBS_FIXED_POINT
 from uavfleet.train.config import ConfigError, from_dict
 from uavfleet.train.imitation import DaggerCollector, discounted_returns, fit
 from uavfleet.train.networks import masked_logits
-from uavfleet.train.ppo import IMITATION_CHECKPOINT, Trainer, load_checkpoint_file, train
+from uavfleet.train.ppo import (
+    IMITATION_CHECKPOINT,
+    Trainer,
+    TrainError,
+    load_checkpoint_file,
+    train,
+)
 
 from .conftest import TINY
 
@@ -108,3 +114,21 @@ def test_imitation_settings_are_checked():
     with pytest.raises(ConfigError, match="imitate_rounds"):
         from_dict({**IMITATE, "imitate_rounds": 0})
     assert from_dict({**IMITATE, "total_steps": 0}).num_updates == 0
+
+
+def test_a_run_can_start_from_an_imitation_checkpoint(tmp_path):
+    imitation = from_dict({**IMITATE, "total_steps": 0})
+    train(imitation, tmp_path / "bc", command="uavfleet train ... bc")
+    source = tmp_path / "bc" / IMITATION_CHECKPOINT
+    fine = from_dict({**TINY, "total_steps": 8 * 16, "init_from": str(source)})
+    trainer = Trainer(fine, tmp_path / "ppo", command="uavfleet train ... ppo")
+    start = load_checkpoint_file(source)["nets"]
+    for name, value in trainer.nets.state_dict().items():
+        torch.testing.assert_close(value, start[name])
+    result = trainer.run()
+    card = json.loads((result.policy_dir / "card.json").read_text())
+    assert card["train_steps"] == 2 * 320 + 8 * 16  # the imitation's steps count too
+    assert card["command"].startswith("uavfleet train ... bc") and "ppo" in card["command"]
+    assert card["config"]["init_from"] == str(source)
+    with pytest.raises(TrainError, match="do not fit"):
+        Trainer(fine.replace(hidden=[48]), tmp_path / "bad")

@@ -69,6 +69,10 @@ class TrainConfig:
     rewards: Mapping[str, float] = field(default_factory=dict)
     """overrides of sim.RewardConfig fields, e.g. {new_cell = 1.0}"""
 
+    init_from: str = ""
+    """checkpoint (or run folder) whose networks this run starts from, e.g. an imitation run's
+    imitation.pt ('' for a fresh initialization); its steps and time count towards the card's"""
+
     # --- imitation before PPO (DAgger, see docs/training.md)
     imitate_teacher: str = ""
     """baseline whose actions the actor imitates before PPO starts ('' for none), e.g.

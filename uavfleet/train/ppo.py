@@ -254,6 +254,10 @@ class Trainer:
         self.optimizer = torch.optim.Adam(
             self.nets.parameters(), lr=cfg.learning_rate, eps=1e-5, weight_decay=cfg.weight_decay
         )
+        self.init_steps = 0
+        self.init_wall_s = 0.0
+        if cfg.init_from:
+            self._init_nets(cfg.init_from)
         self.buffer = RolloutBuffer.allocate(
             cfg.num_steps,
             env.num_envs,
@@ -270,6 +274,25 @@ class Trainer:
         self.next_obs: torch.Tensor | None = None
         self.next_masks: torch.Tensor | None = None
         self.next_state: torch.Tensor | None = None
+
+    def _init_nets(self, source: str) -> None:
+        """Start from another run's networks (not its optimizer, counters or episodes)."""
+        path = Path(source)
+        if path.is_dir():
+            path = path / CHECKPOINT_NAME
+        state = load_checkpoint_file(path)
+        try:
+            self.nets.load_state_dict(state["nets"])
+        except RuntimeError as exc:
+            first = str(exc).splitlines()[1:2] or [str(exc)]
+            raise TrainError(
+                f"init_from = {source!r}: its networks do not fit this config ({first[0].strip()})"
+            ) from None
+        self.init_steps = int(state["global_step"])
+        self.init_wall_s = float(state["wall_time_s"])
+        before = str(state.get("command") or "")
+        if before and before not in self.command:
+            self.command = f"{before}  # then: {self.command}" if self.command else before
 
     # ------------------------------------------------------------------ env plumbing
 
@@ -456,6 +479,8 @@ class Trainer:
             "global_step": self.global_step,
             "imitated": self.imitated,
             "wall_time_s": wall_time_s,
+            "init_steps": self.init_steps,
+            "init_wall_s": self.init_wall_s,
             "nets": self.nets.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "np_rng": self.rng.bit_generator.state,
@@ -592,8 +617,8 @@ class Trainer:
                     cfg,
                     self.out_dir / "policy",
                     grid_shape=cfg.grid_shape,
-                    train_steps=self.global_step,
-                    wall_time_s=wall,
+                    train_steps=self.init_steps + self.global_step,
+                    wall_time_s=self.init_wall_s + wall,
                     command=self.command,
                     name=self.out_dir.name,
                 )
