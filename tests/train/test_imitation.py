@@ -68,7 +68,7 @@ def test_the_student_learns_the_teachers_choices():
     assert flown.env_steps == 8 * 20 and len(flown) > 0
 
 
-def test_imitation_alone_writes_its_files_exports_and_resumes_without_redoing(tmp_path):
+def test_imitation_alone_writes_its_files_exports_and_resumes_without_redoing(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(
         [
@@ -84,6 +84,8 @@ def test_imitation_alone_writes_its_files_exports_and_resumes_without_redoing(tm
         ]
     )
     assert code == 0
+    assert "imitated greedy-noholes in 2 rounds, 640 env steps" in capsys.readouterr().out
+    assert (out / "imitation.png").stat().st_size > 10_000
     rows = (out / "imitation.csv").read_text().splitlines()
     assert len(rows) == 1 + IMITATE["imitate_rounds"]
     assert rows[0].startswith("round,env_steps,samples,student_flies")

@@ -136,11 +136,18 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     last = result.last_metrics
-    print(
-        f"trained {result.updates} updates, {result.global_step} env steps in "
-        f"{result.wall_time_s:.0f} s; last coverage {last.get('coverage/mean', math.nan):.3f}, "
-        f"return {last.get('charts/episodic_return', math.nan):.1f}"
-    )
+    if result.updates == 0:
+        print(
+            f"imitated {cfg.imitate_teacher} in {cfg.imitate_rounds} rounds, "
+            f"{result.global_step} env steps in {result.wall_time_s:.0f} s (no PPO updates)"
+        )
+    else:
+        print(
+            f"trained {result.updates} updates, {result.global_step} env steps in "
+            f"{result.wall_time_s:.0f} s; last coverage "
+            f"{last.get('coverage/mean', math.nan):.3f}, "
+            f"return {last.get('charts/episodic_return', math.nan):.1f}"
+        )
     if result.policy_dir is not None:
         print(f"policy exported to {result.policy_dir}")
     return 0

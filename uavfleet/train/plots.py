@@ -86,3 +86,39 @@ def plot_curves(metrics_csv: str | Path, out_png: str | Path, window: int = 20) 
     fig.savefig(out_png, dpi=110)
     plt.close(fig)
     return out_png
+
+
+def plot_imitation(imitation_csv: str | Path, out_png: str | Path) -> Path:
+    """The DAgger rounds: how often the student's argmax matches the teacher, and the
+    cross-entropy, after each round's training on everything gathered so far."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with Path(imitation_csv).open() as fh:
+        rows = list(csv.DictReader(fh))
+    rounds = np.array([int(r["round"]) + 1 for r in rows])
+    samples = [int(r["samples"]) for r in rows]
+    accuracy = np.array([100 * float(r["imitation/accuracy"]) for r in rows])
+    loss = np.array([float(r["imitation/loss"]) for r in rows])
+    fig, (ax_a, ax_l) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ax_a.plot(rounds, accuracy, "o-", color="tab:blue")
+    for x, y, n in zip(rounds, accuracy, samples, strict=True):
+        ax_a.annotate(f"{n / 1000:.0f}k", (x, y), textcoords="offset points", xytext=(0, 6))
+    ax_a.set_ylabel("agrees with the teacher (%)")
+    ax_a.set_ylim(0, 100)
+    ax_a.grid(alpha=0.3)
+    ax_l.plot(rounds, loss, "o-", color="tab:red")
+    ax_l.set_ylabel("cross-entropy")
+    ax_l.set_xlabel("DAgger round (1: the teacher flies; later: the student, teacher labels)")
+    ax_l.set_xticks(rounds)
+    ax_l.grid(alpha=0.3)
+    fig.suptitle(f"imitation: {Path(imitation_csv).parent.name} (labels: samples so far)")
+    fig.tight_layout()
+    out_png = Path(out_png)
+    fig.savefig(out_png, dpi=110)
+    plt.close(fig)
+    return out_png

@@ -540,6 +540,7 @@ class Trainer:
         self.global_step += sum(int(r["env_steps"]) for r in rows)
         self.wall_time_prev += time.monotonic() - start
         write_rounds(rows, self.out_dir / IMITATION_LOG)
+        _plot_imitation(self.out_dir)
         self.reset_env()  # PPO starts on fresh episodes
         self.save_checkpoint(self.wall_time_prev)
         shutil.copyfile(self.checkpoint_path, self.out_dir / IMITATION_CHECKPOINT)
@@ -640,6 +641,15 @@ def _plot(out_dir: Path) -> None:
         plot_curves(out_dir / "metrics.csv", out_dir / "curves.png")
     except Exception as exc:  # a plot must never kill a long run
         log.warning("training curves not written: %s", exc)
+
+
+def _plot_imitation(out_dir: Path) -> None:
+    from uavfleet.train.plots import plot_imitation
+
+    try:
+        plot_imitation(out_dir / IMITATION_LOG, out_dir / "imitation.png")
+    except Exception as exc:  # a plot must never kill a long run
+        log.warning("imitation plot not written: %s", exc)
 
 
 def load_checkpoint_file(path: str | Path) -> dict[str, Any]:
