@@ -3,6 +3,12 @@
     .venv/bin/python benchmarks/train_throughput.py                    # ~1 min: throughput only
     .venv/bin/python benchmarks/train_throughput.py --minutes 20       # also time to 95 %
     .venv/bin/python benchmarks/train_throughput.py --metrics runs/paper-20x20/metrics.csv
+    .venv/bin/python benchmarks/train_throughput.py --imitation --set pool_each=false  # DAgger
+
+``--imitation`` times the DAgger rounds of ``imitate_*`` (teacher greedy-noholes unless ``--set
+imitate_teacher=...``) and, after each round, evaluates the student as exported on the first
+``--maps`` maps of the ``paper-20x20`` suite (maps the training never sees), so the time to 95 %
+is measured on the suite itself; the evaluation's own time is not counted as training time.
 
 Throughput: a few PPO updates of the given preset on its own env, timing rollout and update
 separately. Time to 95 %: trains for up to ``--minutes`` and reports the wall time at which the
@@ -69,6 +75,52 @@ def time_to(rows: list[dict[str, float]], level: float) -> tuple[float, float] |
     return None
 
 
+def imitation_to_suite(overrides: list[str], maps: int) -> None:
+    """DAgger rounds with a suite evaluation of the exported student after each."""
+    from uavfleet.evaluate.runner import EvalOptions, MethodSpec, evaluate
+    from uavfleet.evaluate.suites import builtin_suite
+    from uavfleet.evaluate.table import summarize
+    from uavfleet.train.export import export_policy
+    from uavfleet.train.imitation import imitate
+
+    teacher = (
+        []
+        if any(o.startswith("imitate_teacher=") for o in overrides)
+        else ["imitate_teacher='greedy-noholes'"]
+    )
+    cfg = build_config("fast", None, ["checkpoint_every=100000", *teacher, *overrides])
+    torch.set_num_threads(cfg.torch_threads)
+    suite = builtin_suite("paper-20x20", maps)
+    print(
+        f"DAgger from {cfg.imitate_teacher}: {cfg.imitate_rounds} rounds of "
+        f"{cfg.imitate_steps:,} env-steps, {cfg.imitate_epochs} epochs; suite paper-20x20, "
+        f"first {len(suite)} maps, pure policy (card decision: sample, T=1)"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        trainer = Trainer(cfg, tmp)
+        clock = {"train": 0.0, "since": time.monotonic()}
+
+        def on_round(row: dict[str, object]) -> None:
+            clock["train"] += time.monotonic() - clock["since"]
+            policy = export_policy(
+                trainer.nets, cfg, f"{tmp}/round", grid_shape=cfg.grid_shape, train_steps=0,
+                wall_time_s=0.0, command="benchmark",
+            )  # fmt: skip
+            result = evaluate([MethodSpec.for_policy(policy)], suite, EvalOptions(), workers=1)
+            s = summarize(result.rows)[0]
+            ratio = "-" if s.ratio_median is None else f"{s.ratio_median:.3f}"
+            print(
+                f"  round {int(row['round']) + 1}: {clock['train'] / 60:5.1f} min of training, "
+                f"accuracy {100 * float(row['imitation/accuracy']):4.1f} %; suite coverage "
+                f"{100 * s.coverage:5.1f} %, fully covered {100 * s.full:3.0f} %, "
+                f"makespan/LB median {ratio}, overlap {100 * s.overlap:4.1f} %",
+                flush=True,
+            )
+            clock["since"] = time.monotonic()
+
+        imitate(trainer, on_round)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="fast")
@@ -76,7 +128,12 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=4)
     parser.add_argument("--minutes", type=float, default=0.0, help="train this long for 95 %")
     parser.add_argument("--metrics", help="read time to 95 %% from this metrics.csv")
+    parser.add_argument("--imitation", action="store_true", help="time DAgger rounds instead")
+    parser.add_argument("--maps", type=int, default=30, help="suite maps per evaluation")
     args = parser.parse_args()
+    if args.imitation:
+        imitation_to_suite(args.set, args.maps)
+        return
     print(
         f"machine: {platform.processor() or platform.machine()}, torch {torch.__version__}, "
         f"{torch.get_num_threads()} default torch threads"
