@@ -134,3 +134,24 @@ def test_a_run_can_start_from_an_imitation_checkpoint(tmp_path):
     assert card["config"]["init_from"] == str(source)
     with pytest.raises(TrainError, match="do not fit"):
         Trainer(fine.replace(hidden=[48]), tmp_path / "bad")
+
+
+def test_critic_warmup_leaves_the_inherited_actor_alone(tmp_path):
+    train(from_dict({**IMITATE, "total_steps": 0, "shared_trunk": True}), tmp_path / "bc")
+    source = str(tmp_path / "bc" / IMITATION_CHECKPOINT)
+    cfg = from_dict({**TINY, "shared_trunk": True, "init_from": source, "total_steps": 8 * 16 * 3})
+    trainer = Trainer(cfg.replace(critic_warmup_updates=2), tmp_path / "warm")
+    before = {k: v.clone() for k, v in trainer.nets.actors.state_dict().items()}
+    heads = {k: v.clone() for k, v in trainer.nets.value_heads.state_dict().items()}
+    trainer.reset_env()
+    for update in range(3):
+        trainer.collect()
+        trainer.learn(0.0)
+        trainer.update += 1
+        actor_same = all(
+            torch.equal(v, before[k]) for k, v in trainer.nets.actors.state_dict().items()
+        )
+        assert actor_same == (update < 2), update  # untouched while warming up, then trained
+    assert any(
+        not torch.equal(v, heads[k]) for k, v in trainer.nets.value_heads.state_dict().items()
+    )

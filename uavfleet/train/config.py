@@ -73,6 +73,10 @@ class TrainConfig:
     """checkpoint (or run folder) whose networks this run starts from, e.g. an imitation run's
     imitation.pt ('' for a fresh initialization); its steps and time count towards the card's"""
 
+    critic_warmup_updates: int = 0
+    """the first updates train only the critic (a shared trunk detached), so that a policy
+    inherited from imitation or init_from is not undone by advantages of an unfitted critic"""
+
     # --- imitation before PPO (DAgger, see docs/training.md)
     imitate_teacher: str = ""
     """baseline whose actions the actor imitates before PPO starts ('' for none), e.g.
@@ -284,6 +288,8 @@ def _validate(cfg: TrainConfig) -> None:
         raise bad("shared_trunk", "a central critic reads the global state, not the actor's trunk")
     if cfg.share_experience and cfg.mode != "ippo":
         raise bad("share_experience", "only applies to mode = 'ippo' (shared modes pool anyway)")
+    if cfg.critic_warmup_updates < 0:
+        raise bad("critic_warmup_updates", "must be >= 0")
     for key in ("imitate_rounds", "imitate_steps", "imitate_epochs"):
         if getattr(cfg, key) < 1:
             raise bad(key, "must be at least 1")

@@ -163,17 +163,17 @@ class MultiAgentNets(nn.Module):
         return logits, values
 
     def evaluate(
-        self, obs: torch.Tensor, state: torch.Tensor | None
+        self, obs: torch.Tensor, state: torch.Tensor | None, detach_trunk: bool = False
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """What the update trains: ``logits [M, K, N, 5]`` and ``values [M, K, N]``.
 
         K is 1 (each agent's sample trains its own learner) unless experience is shared, in which
         case every learner k sees every agent's sample (K = N learners)."""
         if not self.share_experience:
-            logits, values = self.logits_and_values(obs, state)
+            logits, values = self.logits_and_values(obs, state, detach_trunk)
             return logits.unsqueeze(1), values.unsqueeze(1)
         if self.shared_trunk:
-            pairs = [self._both(k, obs) for k in range(len(self.actors))]
+            pairs = [self._both(k, obs, detach_trunk) for k in range(len(self.actors))]
             return torch.stack([p[0] for p in pairs], 1), torch.stack([p[1] for p in pairs], 1)
         logits = torch.stack([self._run(a, obs) for a in self.actors], dim=1)
         values = torch.stack([self._run(c, obs).squeeze(-1) for c in self.critics], dim=1)
@@ -384,6 +384,9 @@ class Trainer:
             b_logprobs = buf.logprobs.reshape(-1, 1, n)
             b_values = buf.values.reshape(-1, 1, n)
 
+        # Critic warm-up: only the value loss, the actor's trunk detached, so that advantages
+        # from a critic that does not yet fit an inherited policy cannot undo it.
+        warmup = self.update < cfg.critic_warmup_updates
         mb_envsteps = max(1, cfg.minibatch_size // n)
         clipfracs: list[float] = []
         stats = {"pg": 0.0, "v": 0.0, "ent": 0.0, "kl": 0.0, "old_kl": 0.0}
@@ -393,7 +396,7 @@ class Trainer:
             for start in range(0, size, mb_envsteps):
                 mb_inds = order[start : start + mb_envsteps]
                 logits, newvalue = nets.evaluate(
-                    b_obs[mb_inds], None if b_states is None else b_states[mb_inds]
+                    b_obs[mb_inds], None if b_states is None else b_states[mb_inds], warmup
                 )
                 mb_masks = b_masks[mb_inds].unsqueeze(1)
                 logp_all = _log_probs(logits, mb_masks)
@@ -433,7 +436,9 @@ class Trainer:
                     v_loss = 0.5 * ((newvalue - mb_returns) ** 2).mean()
 
                 entropy_loss = entropy.mean()
-                loss = pg_loss - ent_coef * entropy_loss + v_loss * cfg.vf_coef
+                loss = v_loss * cfg.vf_coef
+                if not warmup:
+                    loss = loss + pg_loss - ent_coef * entropy_loss
 
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()  # type: ignore[no-untyped-call]
