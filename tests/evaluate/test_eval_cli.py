@@ -1,6 +1,7 @@
 """``uavfleet eval`` end to end on a tiny suite, through the real simulator."""
 
 import json
+import sys
 
 import pytest
 
@@ -130,3 +131,35 @@ def test_a_policy_smaller_than_the_maps_is_refused(suite_file, tmp_path, capsys)
     argv = ["eval", "--suite", str(suite_file), "--baselines", "none", "--policy", str(small)]
     assert main([*argv, "--out", str(tmp_path / "o"), "--no-progress"]) == 2
     assert "cannot fly scenario" in capsys.readouterr().err
+
+
+def test_record_writes_the_figures_into_the_policy_card(
+    suite_file, tmp_path, waiting_policy, monkeypatch, capsys
+):
+    def run(*extra):
+        argv = ["eval", "--suite", str(suite_file), "--policy", str(waiting_policy)]
+        argv += ["--baselines", "greedy", "--no-progress", "--record", *extra]
+        monkeypatch.setattr(sys, "argv", ["uavfleet", *argv])  # the command the card records
+        assert main(argv) == 0
+
+    run("--out", str(tmp_path / "a"))
+    run("--out", str(tmp_path / "b"), "--sweep", "--sweep-losses", "0.3", "--comm-delay", "1")
+    run("--out", str(tmp_path / "a"))  # the same command again replaces its entry
+    card = json.loads((waiting_policy / "card.json").read_text())
+    runs = card["evaluation"]["runs"]
+    assert len(runs) == 2 and all(r["maps"] == 3 for r in runs)
+    assert (
+        runs[0]["command"].startswith("uavfleet eval --suite") and "--sweep" in runs[0]["command"]
+    )
+    shared, lossy = runs[1]["conditions"][0], runs[0]["conditions"][0]
+    assert (shared["comm"], lossy["comm"], lossy["comm_loss"]) == ("shared", "per-agent", 0.3)
+    assert shared["greedy"]["coverage_mean"] == 1.0
+    assert shared["always-wait"]["makespan_ratio_median"] is None
+    # the policy still loads: the card stays valid and the file hash is untouched
+    from uavfleet.onboard.runtime import PolicyRuntime
+
+    PolicyRuntime.load(waiting_policy, num_threads=None)
+    capsys.readouterr()
+    argv = ["eval", "--suite", str(suite_file), "--baselines", "greedy", "--record"]
+    assert main([*argv, "--out", str(tmp_path / "c")]) == 2
+    assert "exactly one --policy" in capsys.readouterr().err

@@ -11,13 +11,17 @@ import argparse
 import json
 import shlex
 import sys
+from collections.abc import Sequence
 from dataclasses import asdict, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from uavfleet.baselines import expand_baseline_names
 from uavfleet.evaluate.runner import EvalError, EvalOptions, MethodSpec, evaluate, with_loss
 from uavfleet.evaluate.suites import BUILTIN_SUITES, resolve_suite
+
+if TYPE_CHECKING:
+    from uavfleet.evaluate.table import Summary
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -104,6 +108,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--chunk-size", type=int, default=10, help="scenarios per batched environment (default 10)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--record",
+        action="store_true",
+        help="also write the figures into the evaluated policy's card (evaluation.runs; "
+        "a run of the same command is replaced); needs exactly one --policy",
+    )
 
 
 def _losses(text: str) -> list[float]:
@@ -152,12 +162,57 @@ def _methods(args: argparse.Namespace) -> list[MethodSpec]:
     return methods
 
 
+def card_run(suite: str, maps: int, command: str, summaries: Sequence[Summary]) -> dict[str, Any]:
+    """One evaluation run as the card's ``evaluation.runs`` entry: per condition, per method."""
+    by_condition: dict[tuple[str, float, int, float], dict[str, Any]] = {}
+    for s in summaries:
+        entry = by_condition.setdefault(
+            (s.comm, s.comm_loss, s.comm_delay, s.obs_noise),
+            {
+                "comm": s.comm,
+                "comm_loss": s.comm_loss,
+                "comm_delay": s.comm_delay,
+                "obs_noise": s.obs_noise,
+            },
+        )
+        entry[s.method] = {
+            "maps": s.episodes,
+            "coverage_mean": round(s.coverage, 4),
+            "full_coverage_rate": round(s.full, 4),
+            "makespan_median": s.makespan_median,
+            "makespan_ratio_median": None if s.ratio_median is None else round(s.ratio_median, 3),
+            "overlap_mean": round(s.overlap, 4),
+            "return_rate": round(s.returned, 4),
+        }
+    return {
+        "suite": suite,
+        "maps": maps,
+        "command": command,
+        "conditions": list(by_condition.values()),
+    }
+
+
+def record_in_card(
+    policy_dir: str, suite: str, maps: int, command: str, summaries: Sequence[Summary]
+) -> None:
+    from uavfleet.onboard.runtime import read_card
+
+    card = read_card(policy_dir)
+    evaluation = dict(card.evaluation)
+    runs = [r for r in evaluation.get("runs", []) if r.get("command") != command]
+    runs.append(card_run(suite, maps, command, summaries))
+    evaluation["runs"] = runs
+    replace(card, evaluation=evaluation).write(policy_dir)
+
+
 def run(args: argparse.Namespace) -> int:
     from uavfleet.evaluate.plots import bar_charts, coverage_maps, sweep_plots
     from uavfleet.evaluate.table import render_table_md, summarize
 
     suite, scenarios = resolve_suite(args.suite, args.maps)
     methods = _methods(args)
+    if args.record and len(args.policy) != 1:
+        raise EvalError("--record writes into one policy's card: give exactly one --policy")
     base = _options(args)
     conditions = [base]
     if args.sweep:
@@ -218,6 +273,8 @@ def run(args: argparse.Namespace) -> int:
         "conditions": [asdict(replace(c)) for c in conditions],
     }
     (out / "config.json").write_text(json.dumps(config, indent=1))
+    if args.record:
+        record_in_card(args.policy[0], suite, len(scenarios), command or "", summaries)
     print((out / "table.md").read_text())
     print(f"wrote {out}/results.jsonl, table.md and figures")
     return 0
