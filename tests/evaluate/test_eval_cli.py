@@ -1,6 +1,7 @@
 """``uavfleet eval`` end to end on a tiny suite, through the real simulator."""
 
 import json
+import shutil
 import sys
 
 import pytest
@@ -136,8 +137,11 @@ def test_a_policy_smaller_than_the_maps_is_refused(suite_file, tmp_path, capsys)
 def test_record_writes_the_figures_into_the_policy_card(
     suite_file, tmp_path, waiting_policy, monkeypatch, capsys
 ):
+    policy = tmp_path / "always-wait"  # a copy: the module's fixture stays as it was
+    shutil.copytree(waiting_policy, policy)
+
     def run(*extra):
-        argv = ["eval", "--suite", str(suite_file), "--policy", str(waiting_policy)]
+        argv = ["eval", "--suite", str(suite_file), "--policy", str(policy)]
         argv += ["--baselines", "greedy", "--no-progress", "--record", *extra]
         monkeypatch.setattr(sys, "argv", ["uavfleet", *argv])  # the command the card records
         assert main(argv) == 0
@@ -145,7 +149,7 @@ def test_record_writes_the_figures_into_the_policy_card(
     run("--out", str(tmp_path / "a"))
     run("--out", str(tmp_path / "b"), "--sweep", "--sweep-losses", "0.3", "--comm-delay", "1")
     run("--out", str(tmp_path / "a"))  # the same command again replaces its entry
-    card = json.loads((waiting_policy / "card.json").read_text())
+    card = json.loads((policy / "card.json").read_text())
     runs = card["evaluation"]["runs"]
     assert len(runs) == 2 and all(r["maps"] == 3 for r in runs)
     assert (
@@ -158,7 +162,7 @@ def test_record_writes_the_figures_into_the_policy_card(
     # the policy still loads: the card stays valid and the file hash is untouched
     from uavfleet.onboard.runtime import PolicyRuntime
 
-    PolicyRuntime.load(waiting_policy, num_threads=None)
+    PolicyRuntime.load(policy, num_threads=None)
     capsys.readouterr()
     argv = ["eval", "--suite", str(suite_file), "--baselines", "greedy", "--record"]
     assert main([*argv, "--out", str(tmp_path / "c")]) == 2
