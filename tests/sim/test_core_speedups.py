@@ -18,7 +18,20 @@ def dilate_oracle(mask):
     return out
 
 
-@pytest.mark.parametrize("shape", [(300, 4, 5), (64, 1, 9, 8), (5000, 1), (1, 5000), (40, 2, 50)])
+@pytest.mark.parametrize(
+    "shape",
+    [
+        (300, 4, 5),
+        (64, 1, 9, 8),
+        (5000, 1),
+        (1, 5000),
+        (40, 2, 50),
+        (1, 1),
+        (2, 2),
+        (3, 1, 1),
+        (7, 20),
+    ],
+)
 def test_batched_dilation_matches_the_oracle(shape):
     rng = np.random.default_rng(sum(shape))
     mask = rng.random(shape) < 0.2

@@ -108,26 +108,27 @@ def build_observations(
     # The map channels are the same for every agent reading one map: fill them once per map
     # copy, then broadcast the whole block over the agents in one copy.
     block = flat if m == n else np.empty((e, m, c, hw), dtype=kind)
-    # Positions: every agent's cell counted per environment goes into the teammates channel of
-    # the block; below, each agent takes itself out of it and marks its self channel.
     cells = (positions[..., 0] * w + positions[..., 1]).reshape(e, n)
     env = np.arange(e)[:, None]
-    counts = np.bincount((env * hw + cells).ravel(), minlength=e * hw)
-    block[:, :, 0] = obst
-    block[:, :, 1] = 0
-    block[:, :, 2] = counts.reshape(e, 1, hw)
-    block[:, :, 3] = expl
-    block[:, :, 4] = frontier_of(expl.reshape(e, m, h, w), obst.reshape(e, 1, h, w)).reshape(
-        e, m, hw
-    )
+    # Channels 0-5 straight from their sources, scaled on the way (one pass each).
+    scale = kind.type(one)
+    _put(block[:, :, 0], obst, scale)
+    block[:, :, 1:3] = 0
+    _put(block[:, :, 3], expl, scale)
+    frontier = frontier_of(expl.reshape(e, m, h, w), obst.reshape(e, 1, h, w))
+    _put(block[:, :, 4], frontier.reshape(e, m, hw), scale)
     # integer min straight into the block: exact, and one pass instead of a temporary
     np.minimum(lf, _VISIT_CAP, out=block[:, :, 5], casting="unsafe")
     if fixed:
-        block[:, :, :5] *= OBS_FIXED_POINT  # channels 0-4 are 0/1 (and counts): one pass
         block[:, :, 5] *= OBS_FIXED_POINT // _VISIT_CAP
     else:
         block[:, :, 5] *= 1.0 / VISIT_NORM
     block[:, :, 6] = 0
+    # Teammates: every agent's cell goes into the block's teammates channel (one agent index at
+    # a time, so no two updates hit one cell); below, each agent takes itself out of it.
+    rows = env[:, 0]
+    for k in range(n):
+        block[rows, :, 2, cells[:, k]] += scale
     if block is not flat:
         flat[...] = block
     agent = np.arange(n)[None, :]
@@ -138,6 +139,14 @@ def build_observations(
     values = (_PHASE_FIXED if fixed else PHASE_VALUES)[_fit(phases, (*batch, n)).reshape(e, n)]
     flat[env, agent, 6, base_cell] = values
     return out
+
+
+def _put(dst: npt.NDArray[Any], src: npt.NDArray[np.bool_], scale: Any) -> None:
+    """``dst[...] = src * scale`` in one pass (a plain copy for float32's scale of 1)."""
+    if scale == 1:
+        dst[...] = src
+    else:
+        np.multiply(src, scale, out=dst)
 
 
 def _fit(x: npt.ArrayLike, shape: tuple[int, ...]) -> npt.NDArray[Any]:
