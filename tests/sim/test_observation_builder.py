@@ -32,10 +32,13 @@ def oracle(obstacles, explored, lfusion, positions, phases, base):
     return out
 
 
-@pytest.mark.parametrize("maps", [1, 3])
-def test_builder_matches_the_oracle(maps):
-    rng = np.random.default_rng(maps)
-    b, n, h, w = 5, 3, 4, 7
+@pytest.mark.parametrize(
+    "maps, b, h, w", [(1, 5, 4, 7), (3, 5, 4, 7), (1, 50, 20, 20), (3, 50, 20, 20)]
+)
+def test_builder_matches_the_oracle(maps, b, h, w):
+    # 50 20x20 maps go past the builder's one-count limit: teammates are added agent by agent
+    rng = np.random.default_rng(maps + b)
+    n = 3
     obstacles = rng.random((b, h, w)) < 0.2
     explored = rng.random((b, maps, h, w)) < 0.5
     lfusion = rng.integers(0, 7, (b, maps, h, w)).astype(np.int32)

@@ -60,6 +60,8 @@ assert _VISIT_CAP == VISIT_NORM, "the visitation cap is a whole number of visits
 OBS_FIXED_POINT = 12
 OBS_DTYPES = (np.dtype(np.float32), np.dtype(np.uint8))
 _PHASE_FIXED = np.rint(PHASE_VALUES * OBS_FIXED_POINT).astype(np.uint8)
+#: Up to this many cells in a batch, the teammates channel comes from one count over all cells.
+_COUNT_ALL_MAX = 16_384
 
 
 def build_observations(
@@ -99,7 +101,8 @@ def build_observations(
         )
         return out
     e = math.prod(batch)
-    m = max(np.shape(explored)[-3], np.shape(lfusion)[-3])
+    explored, lfusion = np.asarray(explored), np.asarray(lfusion)
+    m = max(explored.shape[-3], lfusion.shape[-3])
     # Flat per-environment views: [E, 1, HW] obstacles, [E, M, HW] maps (M = 1 for a shared map).
     obst = _fit(obstacles, (*batch, h, w)).reshape(e, 1, hw)
     expl = _fit(explored, (*batch, m, h, w)).reshape(e, m, hw)
@@ -113,7 +116,7 @@ def build_observations(
     # Channels 0-5 straight from their sources, scaled on the way (one pass each).
     scale = kind.type(one)
     _put(block[:, :, 0], obst, scale)
-    block[:, :, 1:3] = 0
+    block[:, :, 1] = 0
     _put(block[:, :, 3], expl, scale)
     frontier = frontier_of(expl.reshape(e, m, h, w), obst.reshape(e, 1, h, w))
     _put(block[:, :, 4], frontier.reshape(e, m, hw), scale)
@@ -124,11 +127,18 @@ def build_observations(
     else:
         block[:, :, 5] *= 1.0 / VISIT_NORM
     block[:, :, 6] = 0
-    # Teammates: every agent's cell goes into the block's teammates channel (one agent index at
-    # a time, so no two updates hit one cell); below, each agent takes itself out of it.
-    rows = env[:, 0]
-    for k in range(n):
-        block[rows, :, 2, cells[:, k]] += scale
+    # Teammates: every agent's cell goes into the block's teammates channel; below, each agent
+    # takes itself out of it. A count over all E*HW cells is cheapest for a few environments;
+    # for many it would zero and convert a large array, so add one agent index at a time there
+    # (within one index no two updates hit one cell).
+    if e * hw <= _COUNT_ALL_MAX:
+        counts = np.bincount((env * hw + cells).ravel(), minlength=e * hw)
+        _put(block[:, :, 2], counts.reshape(e, 1, hw), scale)
+    else:
+        block[:, :, 2] = 0
+        rows = env[:, 0]
+        for k in range(n):
+            block[rows, :, 2, cells[:, k]] += scale
     if block is not flat:
         flat[...] = block
     agent = np.arange(n)[None, :]
@@ -141,12 +151,12 @@ def build_observations(
     return out
 
 
-def _put(dst: npt.NDArray[Any], src: npt.NDArray[np.bool_], scale: Any) -> None:
+def _put(dst: npt.NDArray[Any], src: npt.NDArray[Any], scale: Any) -> None:
     """``dst[...] = src * scale`` in one pass (a plain copy for float32's scale of 1)."""
     if scale == 1:
         dst[...] = src
     else:
-        np.multiply(src, scale, out=dst)
+        np.multiply(src, scale, out=dst, casting="unsafe")
 
 
 def _fit(x: npt.ArrayLike, shape: tuple[int, ...]) -> npt.NDArray[Any]:
