@@ -280,7 +280,10 @@ class Trainer:
         path = Path(source)
         if path.is_dir():
             path = path / CHECKPOINT_NAME
-        state = load_checkpoint_file(path)
+        try:
+            state = load_checkpoint_file(path)
+        except TrainError as exc:
+            raise TrainError(f"init_from = {source!r}: {exc}") from None
         try:
             self.nets.load_state_dict(state["nets"])
         except RuntimeError as exc:
