@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -81,11 +82,7 @@ def plot_curves(metrics_csv: str | Path, out_png: str | Path, window: int = 20) 
     ax_c.legend(loc="lower right")
     ax_c.grid(alpha=0.3)
     fig.suptitle(f"training curves: {Path(metrics_csv).parent.name}")
-    fig.tight_layout()
-    out_png = Path(out_png)
-    fig.savefig(out_png, dpi=110)
-    plt.close(fig)
-    return out_png
+    return _save(fig, out_png)
 
 
 def plot_imitation(imitation_csv: str | Path, out_png: str | Path) -> Path:
@@ -117,6 +114,12 @@ def plot_imitation(imitation_csv: str | Path, out_png: str | Path) -> Path:
     ax_l.set_xticks(rounds)
     ax_l.grid(alpha=0.3)
     fig.suptitle(f"imitation: {Path(imitation_csv).parent.name} (labels: samples so far)")
+    return _save(fig, out_png)
+
+
+def _save(fig: Any, out_png: str | Path) -> Path:
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     out_png = Path(out_png)
     fig.savefig(out_png, dpi=110)
