@@ -29,7 +29,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from uavfleet.baselines import make_baseline
-from uavfleet.core import OBS_CHANNELS, PHASE_VALUES, Phase, Policy
+from uavfleet.core import OBS_CHANNELS, OBS_FIXED_POINT, PHASE_VALUES, Phase, Policy
 from uavfleet.train.networks import masked_logits
 
 if TYPE_CHECKING:
@@ -37,8 +37,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-#: Every observation value is a multiple of 1/12 (quarters and thirds), so ``uint8`` is exact.
-OBS_SCALE = 12
+#: Samples are kept in the observation builder's exact ``uint8`` encoding (value * 12).
+OBS_SCALE = OBS_FIXED_POINT
 _STATE = OBS_CHANNELS.index("state")
 #: A UAV is exploring when its state channel peaks at the exploring value (1/3).
 _EXPLORING_MAX = float(PHASE_VALUES[Phase.EXPLORING] + PHASE_VALUES[Phase.RETURNING]) / 2
