@@ -155,3 +155,19 @@ def test_critic_warmup_leaves_the_inherited_actor_alone(tmp_path):
     assert any(
         not torch.equal(v, heads[k]) for k, v in trainer.nets.value_heads.state_dict().items()
     )
+
+
+@pytest.mark.parametrize(
+    "changes", [{"mode": "ippo"}, {"mode": "mappo"}, {"mode": "mappo", "share_actor": False}]
+)
+def test_imitation_trains_every_actor_layout(tmp_path, changes):
+    cfg = from_dict({**IMITATE, "total_steps": 0, **changes})
+    trainer = Trainer(cfg, tmp_path)
+    before = [p.clone() for p in trainer.nets.actors.parameters()]
+    result = trainer.run()
+    after = list(trainer.nets.actors.parameters())
+    assert all(not torch.equal(a, b) for a, b in zip(before, after, strict=True))
+    card = json.loads((result.policy_dir / "card.json").read_text())
+    assert card["algorithm"] == "dagger(greedy-noholes)"
+    rows = (tmp_path / "imitation.csv").read_text().splitlines()
+    assert len(rows) == 3
