@@ -134,3 +134,74 @@ def test_user_mistakes_are_one_line_errors(tmp_path):
     assert bad_endpoint.returncode == 2 and "protocol" in bad_endpoint.stderr
     for r in (nobody, no_store, short and bad_key, bad_mission, bad_endpoint):
         assert "Traceback" not in r.stderr
+
+
+async def _vehicle(port: int, vid: int, key: bytes, obeys: bool = True):
+    """A mesh vehicle in this process that, like the onboard agent, reports a returning phase
+    once it is told to return (``obeys=False``: one that never does)."""
+    import asyncio
+
+    from uavfleet.core import Cell
+    from uavfleet.fusion.codec import VehicleState
+    from uavfleet.fusion.mesh import Mesh, MeshConfig
+
+    config = MeshConfig(
+        mission="cli", vehicle_id=vid, num_agents=3, shape=(4, 5), mode="client",
+        connect=(endpoint(port),), key=key, lease_s=2.0,
+    )  # fmt: skip
+    mesh = await Mesh.open(config)
+
+    async def report() -> None:
+        while True:
+            phase = 1 if obeys and mesh.return_requested else 0
+            mesh.publish_state(VehicleState(vid, Cell(0, vid), phase=phase))
+            await asyncio.sleep(0.1)
+
+    return mesh, asyncio.get_running_loop().create_task(report())
+
+
+async def _mesh_return(port: int, key_file, *extra: str) -> tuple[int, str, str]:
+    import asyncio
+
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable, "-m", "uavfleet", "mesh", "return", "--mission", "cli",
+        "--connect", endpoint(port), "--key-file", str(key_file), "--timeout", "8", *extra,
+        cwd=ROOT, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
+    )  # fmt: skip
+    out, err = await asyncio.wait_for(proc.communicate(), 30)
+    assert proc.returncode is not None
+    return proc.returncode, out.decode(), err.decode()
+
+
+async def test_mesh_return_calls_one_vehicle_then_the_fleet_home(tmp_path):
+    key_file = tmp_path / "mission.key"
+    key_file.write_text(KEY_HEX + "\n")
+    port = free_port()
+    daemon = Daemon(
+        "daemon", "--mission", "cli", "--listen", endpoint(port), "--store",
+        str(tmp_path / "store"), "--key-file", str(key_file),
+    )  # fmt: skip
+    vehicles = []
+    try:
+        for vid in (0, 1):
+            vehicles.append(await _vehicle(port, vid, bytes.fromhex(KEY_HEX)))
+        (v0, _), (v1, _) = vehicles
+        code, out, _ = await _mesh_return(port, key_file, "--vehicle", "1")
+        assert code == 0 and "vehicle 1: returning" in out and "vehicle 0" not in out
+        assert v1.return_requested and not v0.return_requested
+        code, out, _ = await _mesh_return(port, key_file)
+        assert code == 0, out
+        assert "vehicle 0: returning" in out and "vehicle 1: returning" in out
+        assert v0.return_requested
+        code, _, err = await _mesh_return(port, key_file, "--vehicle", "7")
+        assert code == 2 and "vehicle 7 is not on mission 'cli'" in err and "(alive: 0, 1)" in err
+        assert "Traceback" not in err
+        vehicles.append(await _vehicle(port, 2, bytes.fromhex(KEY_HEX), obeys=False))
+        code, out, err = await _mesh_return(port, key_file, "--timeout", "1.5")
+        assert code == 1 and "vehicle 2: no acknowledgement" in out
+        assert "not acknowledged within 1.5 s: 2" in err
+    finally:
+        for mesh, task in vehicles:
+            task.cancel()
+            await mesh.close()
+        daemon.close()

@@ -1,9 +1,11 @@
-"""``uavfleet mesh``: run the map-sharing daemon; ``uavfleet mesh status``: show the mesh."""
+"""``uavfleet mesh``: run the map-sharing daemon; ``uavfleet mesh status``: show the mesh;
+``uavfleet mesh return``: call the fleet (or one vehicle) home and wait until it says so."""
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import signal
 import sys
@@ -24,9 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "action",
         nargs="?",
-        choices=("run", "status"),
+        choices=("run", "status", "return"),
         default="run",
-        help="run the daemon (default) or print the mesh status",
+        help="run the daemon (default), print the mesh status, or command return to base",
     )
     parser.add_argument("--mission", required=True, help="mission name (the key space)")
     parser.add_argument(
@@ -62,18 +64,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="daemon: push the full map this often (also whenever a member joins)",
     )
     parser.add_argument(
-        "--timeout", type=float, default=2.0, help="status: seconds to wait for answers"
+        "--timeout",
+        type=float,
+        default=None,
+        help="status: seconds to wait for answers (default 2); return: for every vehicle to "
+        "acknowledge (default 10)",
     )
     parser.add_argument("--json", action="store_true", help="status: print JSON")
+    parser.add_argument(
+        "--vehicle", type=int, metavar="ID", help="return: only this vehicle (default: all)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     key = load_mission_key(args.key_file) if args.key_file else None
     codec.check_mission(args.mission)
-    if args.action == "status":
+    if args.timeout is None:
+        args.timeout = 10.0 if args.action == "return" else 2.0
+    if args.action in ("status", "return"):
         if not args.connect:
-            raise UavfleetError("mesh status needs --connect ENDPOINT (a daemon or a vehicle)")
-        return asyncio.run(_status(args, key))
+            raise UavfleetError(
+                f"mesh {args.action} needs --connect ENDPOINT (a daemon or a vehicle)"
+            )
+        return asyncio.run(_status(args, key) if args.action == "status" else _return(args, key))
     if args.store is None:
         raise UavfleetError("the mesh daemon needs --store DIR for its persisted map")
     return asyncio.run(_daemon(args, key))
@@ -152,6 +165,73 @@ async def _status(args: argparse.Namespace, key: bytes | None) -> int:
         print(json.dumps(report, indent=2))
     else:
         _print_report(report)
+    return 0
+
+
+async def _return(args: argparse.Namespace, key: bytes | None) -> int:
+    """Send RETURN until every targeted vehicle reports a returning (or landed) phase, or the
+    timeout; exit 0 when all did, 1 when some did not (they are named)."""
+    from uavfleet.core.observation import Phase
+    from uavfleet.fusion.mesh import Mesh, MeshConfig, MeshError
+
+    config = MeshConfig(
+        mission=args.mission,
+        vehicle_id=None,
+        connect=tuple(args.connect),
+        key=key,
+        lease_s=args.lease_s,
+        mode="client",
+        zenoh_config_file=args.zenoh_config,
+        connect_timeout_s=args.timeout,
+        query_timeout_s=min(1.0, args.timeout / 4),
+    )
+    where = f"mission {args.mission!r} on {', '.join(args.connect)}"
+    try:
+        mesh = await Mesh.open(config)
+    except (SessionError, MeshError) as exc:
+        raise UavfleetError(f"mesh return: no connection to {where}: {exc}") from None
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + args.timeout
+    joined = asyncio.Event()
+    mesh.on_member_joined(lambda _vid: joined.set())
+    try:
+        if not mesh.members:  # liveliness tokens arriving
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(joined.wait(), args.timeout)
+        flying = set(mesh.members)
+        if args.vehicle is not None and args.vehicle not in flying:
+            known = ", ".join(map(str, sorted(flying))) or "none"
+            raise UavfleetError(f"vehicle {args.vehicle} is not on {where} (alive: {known})")
+        if not flying:
+            raise UavfleetError(f"no vehicle of {where} answered within {args.timeout} s")
+        targets = flying if args.vehicle is None else {args.vehicle}
+
+        def acknowledged() -> set[int]:
+            peers = mesh.peers
+            return {v for v in targets if v in peers and peers[v].state.phase >= Phase.RETURNING}
+
+        # Resend every half second until all have answered: a vehicle that joins late, or a
+        # put lost on a flaky link, still gets it (a command is idempotent).
+        while True:
+            mesh.request_return(args.vehicle)
+            if args.vehicle is None:
+                targets |= mesh.members
+            done = acknowledged()
+            left = deadline - loop.time()
+            if done == targets or left <= 0:
+                break
+            await asyncio.sleep(min(0.5, left))
+    finally:
+        await mesh.close()
+    for vid in sorted(targets):
+        print(f"vehicle {vid}: {'returning' if vid in done else 'no acknowledgement'}")
+    missing = sorted(targets - done)
+    if missing:
+        print(
+            f"not acknowledged within {args.timeout} s: {', '.join(map(str, missing))}",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 

@@ -382,10 +382,13 @@ class Mesh:
         entry = self._claims.claims.get(vehicle_id)
         return entry[0] if entry else None
 
-    def request_return(self) -> None:
-        """Broadcast a return-to-base command to the fleet (and set it here)."""
-        self._return_requested = True
-        self._publish(self.keys.command, CommandMsg(Command.RETURN))
+    def request_return(self, target: int | None = None) -> None:
+        """Send a return-to-base command to the whole fleet (and set it here), or to vehicle
+        ``target`` only. Commands are idempotent: sending one again is harmless."""
+        if target is None or target == self.config.vehicle_id:
+            self._return_requested = True
+        to = codec.SENDER_INFRA if target is None else target
+        self._publish(self.keys.command, CommandMsg(Command.RETURN, to))
 
     @property
     def return_requested(self) -> bool:
