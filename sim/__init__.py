@@ -1,20 +1,59 @@
 """The simulated grid world: a PettingZoo ``ParallelEnv`` and a batched numpy twin.
 
 Both are the same :class:`~sim.world.World` (B = 1 or B > 1). The mock MAVLink vehicle lives in
-``sim.mock_vehicle`` and is not imported here (the two halves of ``sim`` are independent).
+``sim.mock_vehicle`` and is not imported here (the two halves of ``sim`` are independent). The
+names below are imported on first use (PEP 562), so ``import sim.mock_vehicle`` does not load
+the grid world, numba and PettingZoo (about 0.35 s at every mock vehicle's start).
 """
 
 from __future__ import annotations
 
-from typing import Any
+import importlib
+from typing import TYPE_CHECKING, Any
 
-from sim.comm import CommConfig, CommConfigError
-from sim.env import CoverageEnv
-from sim.rewards import RewardConfig
-from sim.sources import ScenarioLike, ScenarioSource, SimConfigError, make_options, resolve_source
-from sim.vector import VectorEnv, VectorStep
-from sim.world import EpisodeStats, SimOptions, World, state_channel_names
-from uavfleet.core import OBS_CHANNELS
+if TYPE_CHECKING:
+    from sim.comm import CommConfig, CommConfigError
+    from sim.env import CoverageEnv
+    from sim.rewards import RewardConfig
+    from sim.sources import (
+        ScenarioLike,
+        ScenarioSource,
+        SimConfigError,
+        make_options,
+        resolve_source,
+    )
+    from sim.vector import VectorEnv, VectorStep
+    from sim.world import EpisodeStats, SimOptions, World, state_channel_names
+    from uavfleet.core import OBS_CHANNELS
+
+#: Public name -> the module it lives in.
+_LAZY = {
+    "CommConfig": "sim.comm",
+    "CommConfigError": "sim.comm",
+    "CoverageEnv": "sim.env",
+    "RewardConfig": "sim.rewards",
+    "ScenarioLike": "sim.sources",
+    "ScenarioSource": "sim.sources",
+    "SimConfigError": "sim.sources",
+    "make_options": "sim.sources",
+    "resolve_source": "sim.sources",
+    "VectorEnv": "sim.vector",
+    "VectorStep": "sim.vector",
+    "EpisodeStats": "sim.world",
+    "SimOptions": "sim.world",
+    "World": "sim.world",
+    "state_channel_names": "sim.world",
+    "OBS_CHANNELS": "uavfleet.core",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
 
 
 def make_env(
@@ -31,6 +70,9 @@ def make_env(
     ``comm`` ("shared" | "per-agent"), ``comm_loss``, ``comm_delay``, ``snapshot_every``,
     ``snapshot_loss``, ``obs_noise``.
     """
+    from sim.env import CoverageEnv
+    from sim.sources import make_options, resolve_source
+
     return CoverageEnv(
         resolve_source(scenario_or_spec), make_options(options, **kwargs), render_mode
     )
@@ -52,6 +94,9 @@ def make_vector_env(
     ``obs_dtype="uint8"`` returns the lossless fixed-point encoding of the same observations
     (``value * uavfleet.core.OBS_FIXED_POINT``, a quarter of the bytes; divide by 12 to read).
     """
+    from sim.sources import make_options, resolve_source
+    from sim.vector import VectorEnv
+
     return VectorEnv(
         resolve_source(spec_or_scenarios),
         num_envs,

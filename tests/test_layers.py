@@ -58,3 +58,10 @@ def test_cli_help_is_light():
     mods = imported_by("uavfleet.cli")
     assert "torch" not in top(mods) and "zenoh" not in top(mods)
     json.dumps(sorted(mods))
+
+
+def test_the_mock_vehicle_does_not_load_the_grid_world():
+    # the two halves of sim are independent at import time too (sim/__init__ is lazy)
+    mods = imported_by("sim.mock_vehicle")
+    assert not {"sim.world", "sim.env", "sim.kernels"} & mods
+    assert not {"pettingzoo", "numba", "torch"} & top(mods)
