@@ -282,3 +282,33 @@ def _fake(msg, src):
 
     codec = new_codec(src, 190)
     return codec.parse_buffer(msg.pack(codec))[0]
+
+
+async def test_wait_ready_waits_for_a_first_position_report():
+    # Heartbeat, 3D fix and home alone are not ready: lat/lon would still be placeholders.
+    from uavfleet.mavlink.link import MavlinkLink
+
+    async with Vehicle.connect("udpin:127.0.0.1:0") as v:
+        port = v.link.local_address[1]
+        async with await MavlinkLink.open(
+            f"udpout:127.0.0.1:{port}", source_system=3, source_component=1
+        ) as fake:
+            mav = fake.mav
+            ready = asyncio.get_running_loop().create_task(v.wait_ready())
+            for _ in range(10):
+                fake.send(mav.heartbeat_encode(2, 3, 0, 0, 3))  # quadrotor, ArduPilot, standby
+                fake.send(mav.gps_raw_int_encode(0, 3, 473977420, 85455940, 488000, 0, 0, 0, 0, 9))
+                fake.send(
+                    mav.home_position_encode(
+                        473977420, 85455940, 488000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0
+                    )
+                )
+                await asyncio.sleep(0.05)
+            assert not ready.done()
+            fake.send(
+                mav.global_position_int_encode(0, 473977500, 85456000, 488500, 500, 0, 0, 0, 0)
+            )
+            async with asyncio.timeout(5):
+                t = await ready
+            assert (t.lat_deg, t.lon_deg) == pytest.approx((47.39775, 8.5456), abs=1e-7)
+            assert t.position_s > 0.0

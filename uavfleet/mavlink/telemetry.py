@@ -81,6 +81,9 @@ class Telemetry:
     satellites: int = 0
     home: Home | None = None
     last_heartbeat_s: float = 0.0
+    position_s: float = 0.0
+    """``time.monotonic()`` of the last GLOBAL_POSITION_INT; 0.0 until one arrives (until then
+    ``lat_deg``/``lon_deg`` are placeholders, not a position)"""
     system_status: int = 0
     autopilot: int = 0
     sysid: int = 0

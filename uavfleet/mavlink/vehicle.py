@@ -292,6 +292,7 @@ class Vehicle:
         alt_rel, alt_amsl = msg.relative_alt / 1000.0, msg.alt / 1000.0
         speed = math.hypot(msg.vx, msg.vy) / 100.0
         self._update(
+            position_s=time.monotonic(),
             lat_deg=lat,
             lon_deg=lon,
             alt_rel_m=alt_rel,
@@ -388,7 +389,8 @@ class Vehicle:
                 pass
 
     async def wait_ready(self) -> Telemetry:
-        """Wait for a heartbeat, a 3D GPS fix and a home position (asking for home until it comes).
+        """Wait for a heartbeat, a 3D GPS fix, a home position (asking for home until it comes)
+        and a first position report, so the telemetry it returns is a real position.
         A vehicle may still be booting, so silence is not an error here: this waits until the
         caller's ``asyncio.timeout`` expires."""
         await self._wait_until(
@@ -403,8 +405,8 @@ class Vehicle:
 
         ask_home()
         return await self._wait_until(
-            lambda t: t.gps_fix >= GpsFix.FIX_3D and t.home is not None,
-            what="wait_ready (GPS fix and home)",
+            lambda t: t.gps_fix >= GpsFix.FIX_3D and t.home is not None and t.position_s > 0.0,
+            what="wait_ready (GPS fix, home and position)",
             every=(1.0, ask_home),
             silence_ok=True,
         )
