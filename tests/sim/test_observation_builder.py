@@ -112,6 +112,12 @@ def test_uint8_encoding_is_the_float_observation_in_twelfths(maps):
     np.testing.assert_array_equal(build_observations(*args, out=buf), fixed)
     with pytest.raises(TypeError, match="float32 or uint8"):
         build_observations(*args, dtype=np.float64)
+    many = np.zeros((22, 2), np.int64)  # 22 UAVs sharing one cell would overflow a byte
+    with pytest.raises(ValueError, match="up to 21 UAVs"):
+        build_observations(
+            obstacles[0], explored[0, :1], lfusion[0, :1], many, np.zeros(22, int), base[0],
+            dtype=np.uint8,
+        )  # fmt: skip
 
 
 @pytest.mark.parametrize(
@@ -135,3 +141,5 @@ def test_vector_env_uint8_observations_match_float32_step_by_step(options):
         oa, ob = sa.obs, sb.obs
     with pytest.raises(sim.SimConfigError, match="obs_dtype"):
         sim.make_vector_env(spec, num_envs=1, obs_dtype="float16")
+    with pytest.raises(sim.SimConfigError, match="up to 21 UAVs"):
+        sim.make_vector_env("random:12x12:0.0:22", num_envs=1, obs_dtype="uint8")

@@ -94,6 +94,9 @@ def build_observations(
     if kind not in OBS_DTYPES:
         raise TypeError(f"observations are float32 or uint8, not {kind}")
     fixed = kind == np.uint8
+    if fixed and n * OBS_FIXED_POINT > np.iinfo(np.uint8).max:
+        # UAVs done at the base share its cell: their count * 12 must fit a byte
+        raise ValueError(f"the uint8 encoding holds up to 21 UAVs, not {n}")
     one = OBS_FIXED_POINT if fixed else 1
     if not out.flags.c_contiguous:
         out[...] = build_observations(
