@@ -312,3 +312,78 @@ async def test_wait_ready_waits_for_a_first_position_report():
                 t = await ready
             assert (t.lat_deg, t.lon_deg) == pytest.approx((47.39775, 8.5456), abs=1e-7)
             assert t.position_s > 0.0
+
+
+async def _fake_copter(fake, *, climbs_on_first: bool, stop: asyncio.Event) -> list[int]:
+    """A hand-driven armed ArduCopter in GUIDED: the first take-off command gets no ACK (lost);
+    with ``climbs_on_first`` it climbs anyway. A resend is refused as "already flying" (FAILED).
+    Returns the confirmation numbers of the take-off commands it saw."""
+    mav = fake.mav
+    seen: list[int] = []
+    alt_mm = 0
+
+    def takeoff_cmd(m) -> bool:
+        return m.get_type() == "COMMAND_LONG" and m.command == dialect.MAV_CMD_NAV_TAKEOFF
+
+    async def commands() -> None:
+        while not stop.is_set():
+            try:
+                m = await fake.wait_for(takeoff_cmd, timeout_s=0.2)
+            except Exception:
+                continue
+            seen.append(int(m.confirmation))
+            if len(seen) > 1:  # the resend
+                fake.send(mav.command_ack_encode(m.command, dialect.MAV_RESULT_FAILED))
+
+    task = asyncio.get_running_loop().create_task(commands())
+    try:
+        while not stop.is_set():
+            climbing = climbs_on_first and bool(seen)
+            if climbing:
+                alt_mm = min(alt_mm + 150, 3000)
+            fake.send(mav.heartbeat_encode(2, 3, 129, 4, 4))  # armed, GUIDED
+            fake.send(mav.gps_raw_int_encode(0, 3, 473977420, 85455940, 488000, 0, 0, 0, 0, 9))
+            fake.send(
+                mav.home_position_encode(
+                    473977420, 85455940, 488000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0
+                )
+            )
+            fake.send(mav.extended_sys_state_encode(0, 3 if climbing else 1))
+            fake.send(
+                mav.global_position_int_encode(
+                    0, 473977420, 85455940, 488000 + alt_mm, alt_mm, 0, 0, 0, 0
+                )
+            )
+            await asyncio.sleep(0.05)
+    finally:
+        task.cancel()
+    return seen
+
+
+@pytest.mark.parametrize("climbs", [True, False], ids=["ack-lost-but-climbing", "refused"])
+async def test_a_refused_takeoff_resend_counts_when_the_first_copy_took_effect(climbs):
+    from uavfleet.mavlink.link import MavlinkLink
+
+    opts = {"command_timeout_s": 0.3, "link_timeout_s": 1.0}
+    async with Vehicle.connect("udpin:127.0.0.1:0", **opts) as v:
+        port = v.link.local_address[1]
+        async with await MavlinkLink.open(
+            f"udpout:127.0.0.1:{port}", source_system=3, source_component=1
+        ) as fake:
+            stop = asyncio.Event()
+            copter = asyncio.get_running_loop().create_task(
+                _fake_copter(fake, climbs_on_first=climbs, stop=stop)
+            )
+            try:
+                async with asyncio.timeout(15):
+                    await v.wait_ready()
+                    if climbs:
+                        await v.takeoff(2.0)
+                        assert v.telemetry.alt_rel_m >= 2.0 - v.alt_tolerance_m
+                    else:
+                        with pytest.raises(CommandError, match="MAV_RESULT_FAILED"):
+                            await v.takeoff(2.0)
+            finally:
+                stop.set()
+                seen = await copter
+            assert seen[:2] == [0, 1]  # the first copy, then one resend

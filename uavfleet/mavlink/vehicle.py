@@ -46,6 +46,8 @@ POSITION_ONLY_MASK = 0x0FF8
 #: param2 of COMPONENT_ARM_DISARM that forces a disarm in flight (ArduPilot and PX4 agree).
 FORCE_DISARM_MAGIC = 21196.0
 #: Telemetry rates (Hz) the facade asks for once it hears the vehicle.
+#: Landed states of a vehicle that has left the ground (a take-off already under way).
+_CLIMBING = frozenset({LandedState.TAKEOFF, LandedState.IN_AIR})
 _STREAM_RATES_HZ: dict[str, float] = {
     "GLOBAL_POSITION_INT": 10.0,
     "SYS_STATUS": 1.0,
@@ -428,9 +430,20 @@ class Vehicle:
             )
         )
 
-    async def command_long(self, name: str, command: int, *params: float) -> None:
+    async def command_long(
+        self,
+        name: str,
+        command: int,
+        *params: float,
+        took_effect: Callable[[Telemetry], bool] | None = None,
+    ) -> None:
         """Send COMMAND_LONG and wait for its ACCEPTED ACK; retransmit on silence (confirmation
-        counts up); IN_PROGRESS extends the wait. Raises CommandError / CommandTimeout."""
+        counts up); IN_PROGRESS extends the wait. Raises CommandError / CommandTimeout.
+
+        ``took_effect(telemetry)``: when a *retransmission* is refused, the first copy may have
+        been carried out with its ACK lost (a take-off resent while climbing is refused as
+        "already flying"); if telemetry shows the effect within ``link_timeout_s``, that counts
+        as accepted."""
         target = self._require_vehicle(name)
         p = [float(x) for x in params] + [0.0] * (7 - len(params))
         me = self.link.source_system
@@ -457,9 +470,22 @@ class Vehicle:
                 log.debug("no ack", extra={"event": {"command": name, "attempt": attempt + 1}})
                 continue
             if ack.result != dialect.MAV_RESULT_ACCEPTED:
+                if attempt > 0 and took_effect is not None and await self._shows(took_effect):
+                    log.info("%s: resend refused, but the first copy took effect", name)
+                    return
                 raise CommandError(name, int(ack.result))
             return
         raise CommandTimeout(name, self.command_attempts)
+
+    async def _shows(self, effect: Callable[[Telemetry], bool]) -> bool:
+        """Whether telemetry shows ``effect`` within ``link_timeout_s``."""
+        try:
+            await self._wait_until(
+                effect, what="effect", timeout_s=self.link_timeout_s, silence_ok=True
+            )
+        except ConnectionTimeout:
+            return False
+        return True
 
     async def set_mode(self, mode: str) -> None:
         """Switch flight mode (ArduCopter names, PX4 names, or the generic GUIDED/RTL/LAND/LOITER)
@@ -514,8 +540,9 @@ class Vehicle:
         if self._t.autopilot == AUTOPILOT_PX4 and self._t.home is not None:
             param7 = self._t.home.alt_amsl_m + alt_m  # PX4 takes an AMSL altitude
         await self.command_long(
-            "takeoff", dialect.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, param7
-        )
+            "takeoff", dialect.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, param7,
+            took_effect=lambda t: t.armed and t.landed_state in _CLIMBING,
+        )  # fmt: skip
         check = self._guided_check("takeoff")
         await self._wait_until(
             lambda t: t.alt_rel_m >= alt_m - self.alt_tolerance_m,
