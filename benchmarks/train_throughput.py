@@ -101,6 +101,8 @@ def imitation_to_suite(overrides: list[str], maps: int) -> None:
         clock = {"train": 0.0, "since": time.monotonic()}
 
         def on_round(row: dict[str, object]) -> None:
+            if row["event"] != "round":
+                return
             clock["train"] += time.monotonic() - clock["since"]
             policy = export_policy(
                 trainer.nets, cfg, f"{tmp}/round", grid_shape=cfg.grid_shape, train_steps=0,

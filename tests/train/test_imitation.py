@@ -171,3 +171,20 @@ def test_imitation_trains_every_actor_layout(tmp_path, changes):
     assert card["algorithm"] == "dagger(greedy-noholes)"
     rows = (tmp_path / "imitation.csv").read_text().splitlines()
     assert len(rows) == 3
+
+
+def test_imitation_reports_progress_within_each_round():
+    from uavfleet.train.imitation import imitate
+
+    trainer = Trainer(from_dict({**IMITATE, "total_steps": 0}), "unused")
+    events: list[dict] = []
+    rows = imitate(trainer, events.append)
+    kinds = [e["event"] for e in events]
+    assert kinds.count("round") == 2 and kinds[-1] == "round"
+    for rnd in (0, 1):
+        flying = [e for e in events if e["event"] == "collect" and e["round"] == rnd]
+        fitting = [e for e in events if e["event"] == "fit" and e["round"] == rnd]
+        assert [e["done"] for e in flying] == sorted(e["done"] for e in flying)
+        assert flying[-1]["done"] == flying[-1]["total"] == 40  # 320 env-steps / 8 envs
+        assert fitting and fitting[-1]["done"] == fitting[-1]["total"]
+    assert [r["round"] for r in rows] == [0, 1]

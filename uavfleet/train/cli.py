@@ -108,15 +108,29 @@ def run(args: argparse.Namespace) -> int:
             )
             bar.refresh()
 
-    def on_imitation(row: dict[str, Any]) -> None:
-        # A round takes minutes: one line each, above the bar.
+    imitated = {"steps": 0}
+
+    def on_imitation(event: dict[str, Any]) -> None:
+        # A round takes minutes: the bar moves while it flies and fits, a line ends each round.
+        stage = f"DAgger {int(event['round']) + 1}/{cfg.imitate_rounds}"
+        if event["event"] != "round":
+            if bar is not None:
+                if event["event"] == "collect":
+                    bar.n = imitated["steps"] + int(event["done"]) * cfg.num_envs
+                    bar.set_postfix(stage=f"{stage} flying", refresh=False)
+                else:
+                    pct = 100 * int(event["done"]) // max(1, int(event["total"]))
+                    bar.set_postfix(stage=f"{stage} fitting {pct}%", refresh=False)
+                bar.refresh()
+            return
+        imitated["steps"] += int(event["env_steps"])
         line = (
-            f"imitation round {int(row['round']) + 1}/{cfg.imitate_rounds} "
-            f"({'student' if row['student_flies'] else 'teacher'} flew): "
-            f"{int(row['samples'])} samples, accuracy {100 * row['imitation/accuracy']:.1f}%"
+            f"imitation round {int(event['round']) + 1}/{cfg.imitate_rounds} "
+            f"({'student' if event['student_flies'] else 'teacher'} flew): "
+            f"{int(event['samples'])} samples, accuracy {100 * event['imitation/accuracy']:.1f}%"
         )
         if bar is not None:
-            bar.n += int(row["env_steps"])
+            bar.n = imitated["steps"]
             bar.write(line, file=sys.stderr)
             bar.refresh()
         else:

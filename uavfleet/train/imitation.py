@@ -37,6 +37,9 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
+#: ``progress(done, total)`` of a long step (a collection, a fit).
+Progress = Callable[[int, int], None]
+
 #: Samples are kept in the observation builder's exact ``uint8`` encoding (value * 12).
 OBS_SCALE = OBS_FIXED_POINT
 _STATE = OBS_CHANNELS.index("state")
@@ -98,7 +101,11 @@ class DaggerCollector:
         self.teachers[b].reset(self.trainer.env.scenarios[b], self._episode)
         self._episode += 1
 
-    def collect(self, env_steps: int, student_flies: bool) -> Demonstrations:
+    def collect(
+        self, env_steps: int, student_flies: bool, progress: Progress | None = None
+    ) -> Demonstrations:
+        """Fly ``env_steps`` (rounded to whole batched steps); ``progress(done, total)`` is
+        called every few steps."""
         trainer = self.trainer
         env, nets, gen = trainer.env, trainer.nets, trainer.gen
         steps = max(1, env_steps // env.num_envs)
@@ -128,6 +135,8 @@ class DaggerCollector:
             for b in np.flatnonzero(dones[t]):
                 self._reset_teacher(int(b))
             self.obs = out.obs
+            if progress is not None and (t % 8 == 7 or t == steps - 1):
+                progress(t + 1, steps)
         returns = discounted_returns(rewards, dones, trainer.cfg.gamma)
         exploring = obs_q[:, :, :, _STATE].reshape(steps, b_count, n, -1).max(-1) < (
             _EXPLORING_MAX * OBS_SCALE
@@ -141,8 +150,15 @@ class DaggerCollector:
         )
 
 
-def fit(trainer: Trainer, data: Demonstrations, epochs: int, vf_coef: float) -> dict[str, float]:
-    """``epochs`` passes of cross-entropy (actor) plus value regression over ``data``.
+def fit(
+    trainer: Trainer,
+    data: Demonstrations,
+    epochs: int,
+    vf_coef: float,
+    progress: Progress | None = None,
+) -> dict[str, float]:
+    """``epochs`` passes of cross-entropy (actor) plus value regression over ``data``;
+    ``progress(done, total)`` is called every few minibatches.
 
     Rows are single agent-steps, fed through actor 0 (shared modes) or, per-agent networks,
     through every agent's actor (each learner imitates the same teacher)."""
@@ -151,6 +167,7 @@ def fit(trainer: Trainer, data: Demonstrations, epochs: int, vf_coef: float) -> 
     mb = cfg.minibatch_size
     loss_sum = acc_sum = v_sum = 0.0
     batches = 0
+    total = epochs * (size // mb)
     for _epoch in range(epochs):
         order = trainer.rng.permutation(size)
         for start in range(0, size - mb + 1, mb):
@@ -187,6 +204,8 @@ def fit(trainer: Trainer, data: Demonstrations, epochs: int, vf_coef: float) -> 
             loss_sum += ce.item()
             v_sum += v_loss.item()
             batches += 1
+            if progress is not None and (batches % 25 == 0 or batches == total):
+                progress(batches, total)
     k = max(1, batches)
     return {
         "imitation/loss": loss_sum / k,
@@ -196,18 +215,29 @@ def fit(trainer: Trainer, data: Demonstrations, epochs: int, vf_coef: float) -> 
 
 
 def imitate(
-    trainer: Trainer, on_round: Callable[[dict[str, Any]], None] | None = None
+    trainer: Trainer, on_event: Callable[[dict[str, Any]], None] | None = None
 ) -> list[dict[str, Any]]:
-    """The DAgger rounds of ``trainer.cfg``; returns one stats row per round."""
+    """The DAgger rounds of ``trainer.cfg``; returns one stats row per round.
+
+    ``on_event`` gets ``{"event": "collect" | "fit", "round", "done", "total"}`` every few
+    steps (a round takes minutes) and ``{"event": "round", **row}`` at the end of each round."""
     cfg = trainer.cfg
+
+    def notify(event: str, rnd: int) -> Progress | None:
+        if on_event is None:
+            return None
+        return lambda done, total: on_event(
+            {"event": event, "round": rnd, "done": done, "total": total}
+        )
+
     collector = DaggerCollector(trainer, cfg.imitate_teacher)
     parts: list[Demonstrations] = []
     rows: list[dict[str, Any]] = []
     for rnd in range(cfg.imitate_rounds):
-        part = collector.collect(cfg.imitate_steps, student_flies=rnd > 0)
+        part = collector.collect(cfg.imitate_steps, rnd > 0, notify("collect", rnd))
         parts.append(part)
         data = Demonstrations.concat(parts)
-        stats = fit(trainer, data, cfg.imitate_epochs, cfg.vf_coef)
+        stats = fit(trainer, data, cfg.imitate_epochs, cfg.vf_coef, notify("fit", rnd))
         row = {
             "round": rnd,
             "env_steps": part.env_steps,
@@ -217,8 +247,8 @@ def imitate(
         }
         rows.append(row)
         log.info("imitation round %d: %s", rnd, row)
-        if on_round is not None:
-            on_round(row)
+        if on_event is not None:
+            on_event({"event": "round", **row})
     return rows
 
 

@@ -536,14 +536,14 @@ class Trainer:
 
     # ------------------------------------------------------------------ imitation
 
-    def _imitate(self, on_round: Callable[[dict[str, Any]], None] | None) -> None:
+    def _imitate(self, on_event: Callable[[dict[str, Any]], None] | None) -> None:
         """DAgger from ``cfg.imitate_teacher``; its time counts as training time, its env steps
         as training steps. Leaves ``DIR/imitation.csv`` and ``DIR/imitation.pt`` (the
         checkpoint as PPO starts, exportable on its own)."""
         from uavfleet.train.imitation import imitate, write_rounds
 
         start = time.monotonic()
-        rows = imitate(self, on_round)
+        rows = imitate(self, on_event)
         self.imitated = True
         self.global_step += sum(int(r["env_steps"]) for r in rows)
         self.wall_time_prev += time.monotonic() - start
