@@ -15,7 +15,7 @@ from gymnasium.utils import seeding
 
 from sim.sources import ScenarioLike, ScenarioSource, SimConfigError, resolve_source
 from sim.world import EpisodeStats, SimOptions, World, state_channel_names
-from uavfleet.core.observation import NUM_CHANNELS, OBS_FIXED_POINT
+from uavfleet.core.observation import NUM_CHANNELS, UINT8_MAX_AGENTS
 from uavfleet.core.scenario import Scenario
 
 #: Observation encodings the batched env can return (see :func:`sim.make_vector_env`).
@@ -63,10 +63,10 @@ class VectorEnv:
         self.options = options
         self.num_envs = int(num_envs)
         self.num_agents = self.source.num_agents
-        if self.obs_dtype == np.uint8 and self.num_agents * OBS_FIXED_POINT > 255:
+        if self.obs_dtype == np.uint8 and self.num_agents > UINT8_MAX_AGENTS:
             raise SimConfigError(
-                f"obs_dtype='uint8' holds up to 21 UAVs (a teammate count * 12 per byte), "
-                f"this source has {self.num_agents}; use float32"
+                f"obs_dtype='uint8' holds up to {UINT8_MAX_AGENTS} UAVs (a teammate count * 12 "
+                f"per byte), this source has {self.num_agents}; use float32"
             )
         self.grid_shape = self.source.grid_shape
         self.obs_shape = (NUM_CHANNELS, *self.grid_shape)

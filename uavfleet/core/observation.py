@@ -58,6 +58,9 @@ _VISIT_CAP = int(VISIT_NORM)
 assert _VISIT_CAP == VISIT_NORM, "the visitation cap is a whole number of visits"
 #: ``uint8`` observations hold ``value * OBS_FIXED_POINT`` (exact: quarters and thirds).
 OBS_FIXED_POINT = 12
+#: Most UAVs the ``uint8`` encoding holds: done UAVs share the base cell, and their count * 12
+#: in the teammates channel must fit a byte.
+UINT8_MAX_AGENTS = 255 // OBS_FIXED_POINT
 OBS_DTYPES = (np.dtype(np.float32), np.dtype(np.uint8))
 _PHASE_FIXED = np.rint(PHASE_VALUES * OBS_FIXED_POINT).astype(np.uint8)
 #: Up to this many cells in a batch, the teammates channel comes from one count over all cells.
@@ -94,9 +97,8 @@ def build_observations(
     if kind not in OBS_DTYPES:
         raise TypeError(f"observations are float32 or uint8, not {kind}")
     fixed = kind == np.uint8
-    if fixed and n * OBS_FIXED_POINT > np.iinfo(np.uint8).max:
-        # UAVs done at the base share its cell: their count * 12 must fit a byte
-        raise ValueError(f"the uint8 encoding holds up to 21 UAVs, not {n}")
+    if fixed and n > UINT8_MAX_AGENTS:
+        raise ValueError(f"the uint8 encoding holds up to {UINT8_MAX_AGENTS} UAVs, not {n}")
     one = OBS_FIXED_POINT if fixed else 1
     if not out.flags.c_contiguous:
         out[...] = build_observations(

@@ -40,8 +40,6 @@ log = logging.getLogger(__name__)
 #: ``progress(done, total)`` of a long step (a collection, a fit).
 Progress = Callable[[int, int], None]
 
-#: Samples are kept in the observation builder's exact ``uint8`` encoding (value * 12).
-OBS_SCALE = OBS_FIXED_POINT
 _STATE = OBS_CHANNELS.index("state")
 #: A UAV is exploring when its state channel peaks at the exploring value (1/3).
 _EXPLORING_MAX = float(PHASE_VALUES[Phase.EXPLORING] + PHASE_VALUES[Phase.RETURNING]) / 2
@@ -51,7 +49,7 @@ _EXPLORING_MAX = float(PHASE_VALUES[Phase.EXPLORING] + PHASE_VALUES[Phase.RETURN
 class Demonstrations:
     """Labelled samples, one row per exploring agent-step."""
 
-    obs: npt.NDArray[np.uint8]  # [S, C, H, W], value * OBS_SCALE
+    obs: npt.NDArray[np.uint8]  # [S, C, H, W], value * OBS_FIXED_POINT
     masks: npt.NDArray[np.bool_]  # [S, 5]
     actions: npt.NDArray[np.int64]  # [S], the teacher's choice
     returns: npt.NDArray[np.float32]  # [S], discounted return of the flown episode
@@ -118,7 +116,7 @@ class DaggerCollector:
         for t in range(steps):
             obs = self.obs
             mask = env.action_masks()
-            obs_q[t] = np.rint(obs * OBS_SCALE)
+            obs_q[t] = np.rint(obs * OBS_FIXED_POINT)
             masks[t] = mask
             labels[t] = np.stack([self.teachers[b].act(obs[b], mask[b]) for b in range(b_count)])
             if student_flies:
@@ -139,7 +137,7 @@ class DaggerCollector:
                 progress(t + 1, steps)
         returns = discounted_returns(rewards, dones, trainer.cfg.gamma)
         exploring = obs_q[:, :, :, _STATE].reshape(steps, b_count, n, -1).max(-1) < (
-            _EXPLORING_MAX * OBS_SCALE
+            _EXPLORING_MAX * OBS_FIXED_POINT
         )
         return Demonstrations(
             obs_q[exploring],
@@ -172,7 +170,7 @@ def fit(
         order = trainer.rng.permutation(size)
         for start in range(0, size - mb + 1, mb):
             idx = order[start : start + mb]
-            obs = torch.from_numpy(data.obs[idx]).float().div_(OBS_SCALE)
+            obs = torch.from_numpy(data.obs[idx]).float().div_(OBS_FIXED_POINT)
             masks = torch.from_numpy(data.masks[idx])
             target = torch.from_numpy(data.actions[idx])
             returns = torch.from_numpy(data.returns[idx])
