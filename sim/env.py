@@ -87,9 +87,8 @@ class CoverageEnv(ParallelEnv[AgentID, npt.NDArray[np.float32], int]):  # type: 
         self.agents = list(self.possible_agents)
         self.last_metrics = None
         obs = self._obs()
-        masks = self.world.action_masks()[0]
         zeros = np.zeros(len(self.agents), dtype=bool)
-        return obs, self._infos(masks, zeros, zeros)
+        return obs, self._infos(zeros, zeros)
 
     def step(
         self, actions: dict[AgentID, int]
@@ -102,12 +101,11 @@ class CoverageEnv(ParallelEnv[AgentID, npt.NDArray[np.float32], int]):  # type: 
     ]:
         if not self.agents:
             raise SimConfigError("the episode is over; call reset()")
-        act = np.array([[actions.get(a, 0) for a in self.possible_agents]], dtype=np.int64)
+        act = [[actions.get(a, 0) for a in self.possible_agents]]
         res = self.world.step(act, [self.np_random])
         obs = self._obs()
-        masks = self.world.action_masks()[0]
         term, trunc = bool(res.terminated[0]), bool(res.truncated[0])
-        infos = self._infos(masks, res.new_cell[0], res.illegal[0])
+        infos = self._infos(res.new_cell[0], res.illegal[0])
         if term or trunc:
             stats = self.world.episode_stats(0, term, trunc)
             metrics = stats.to_dict()
@@ -151,24 +149,22 @@ class CoverageEnv(ParallelEnv[AgentID, npt.NDArray[np.float32], int]):  # type: 
     # ------------------------------------------------------------------ helpers
 
     def _obs(self) -> dict[AgentID, npt.NDArray[np.float32]]:
-        obs = self.world.observe()[0]
-        return {a: obs[i] for i, a in enumerate(self.possible_agents)}
+        return dict(zip(self.possible_agents, self.world.observe()[0], strict=True))
 
     def _infos(
-        self,
-        masks: npt.NDArray[np.bool_],
-        new_cell: npt.NDArray[np.bool_],
-        illegal: npt.NDArray[np.bool_],
+        self, new_cell: npt.NDArray[np.bool_], illegal: npt.NDArray[np.bool_]
     ) -> dict[AgentID, dict[str, Any]]:
+        masks = self.world.action_masks()[0]
         phases = self.world.phase[0].tolist()
-        new_list, illegal_list = new_cell.tolist(), illegal.tolist()
+        columns = (masks, phases, new_cell.tolist(), illegal.tolist())
+        rows = zip(self.possible_agents, *columns, strict=True)
         return {
-            a: {
-                "action_mask": masks[i],
-                "phase": _PHASE_NAMES[phases[i]],
-                "done": phases[i] == DONE,
-                "new_cell": new_list[i],
-                "illegal": illegal_list[i],
+            agent: {
+                "action_mask": mask,
+                "phase": _PHASE_NAMES[phase],
+                "done": phase == DONE,
+                "new_cell": new,
+                "illegal": bad,
             }
-            for i, a in enumerate(self.possible_agents)
+            for agent, mask, phase, new, bad in rows
         }

@@ -138,6 +138,7 @@ def step(  # type: ignore[no-untyped-def]
     coverage,  # float32 [B] out: ground-truth coverage
     free_count,  # int64 [B]
     width,  # W, for pos_rc
+    returns,  # float64 [B, N] episode returns so far (updated)
 ):
     """One step of every environment; False (and nothing changed) if an action is not 0..4."""
     n_envs, n_agents = pos.shape
@@ -310,6 +311,7 @@ def step(  # type: ignore[no-untyped-def]
             if arrived[i]:
                 r[i] += weights[W_HOME]
             rewards[b, i] = r[i]
+            returns[b, i] += rewards[b, i]  # the float32 reward, as callers see it
             all_done = all_done and phase[b, i] == DONE
         terminated[b] = all_done
         truncated[b] = (not all_done) and t[b] >= max_steps[b]

@@ -107,10 +107,10 @@ class VectorEnv:
             self._load(int(b))
         return VectorStep(
             obs=self._observe(),
-            rewards=res.rewards,
-            terminated=res.terminated,
-            truncated=res.truncated,
-            coverage=res.coverage,
+            rewards=res.rewards.copy(),  # the world reuses its buffers next step
+            terminated=res.terminated.copy(),
+            truncated=res.truncated.copy(),
+            coverage=res.coverage.copy(),
             episodes=episodes,
         )
 

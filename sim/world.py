@@ -2,7 +2,8 @@
 
 All state lives in numpy arrays shaped ``[B, N, ...]`` (B environments, N agents; cells are flat
 indices ``row * W + col``); one compiled kernel (:mod:`sim.kernels`) applies a step's rules to all
-of them, and observations come from the one builder, ``uavfleet.core.build_observations``.
+of them, and observations come from the one builder, ``uavfleet.core.build_observations``
+(through its flat-cell entry ``fill_observations``, the layout the world keeps).
 The PettingZoo env is this world with B = 1 and the vector env is this world with B > 1, so
 both have the same semantics by construction. Per-environment randomness (the communication
 model's losses, observation noise) is drawn from one ``np.random.Generator`` per environment, in
@@ -33,8 +34,13 @@ from sim.comm import CommConfig
 from sim.rewards import RewardConfig
 from uavfleet.core.fusion import frontier_of
 from uavfleet.core.grid import NUM_ACTIONS
-from uavfleet.core.observation import NUM_CHANNELS, PHASE_VALUES, VISIT_NORM, Phase
-from uavfleet.core.observation import build_observations as _build_observations
+from uavfleet.core.observation import (
+    NUM_CHANNELS,
+    PHASE_VALUES,
+    VISIT_NORM,
+    Phase,
+    fill_observations,
+)
 from uavfleet.core.scenario import Scenario
 
 EXPLORING, RETURNING, DONE = int(Phase.EXPLORING), int(Phase.RETURNING), int(Phase.DONE)
@@ -72,7 +78,8 @@ def state_channel_names(num_agents: int) -> tuple[str, ...]:
 
 @dataclass
 class StepOutcome:
-    """What one batched step produced, before any automatic reset."""
+    """What one batched step produced, before any automatic reset (the world's buffers, reused
+    by its next step)."""
 
     rewards: npt.NDArray[np.float32]  # [B, N]
     terminated: npt.NDArray[np.bool_]  # [B]
@@ -169,6 +176,15 @@ class World:
         self._queue_count = np.zeros((B, max(k, 1), N, N), dtype=np.uint16)
         self._noise_rngs: list[np.random.Generator | None] = [None] * B
         self._no_comm = np.zeros((B, N, N), dtype=bool)
+        self._outcome = StepOutcome(
+            rewards=np.zeros((B, N), dtype=np.float32),
+            terminated=np.zeros(B, dtype=bool),
+            truncated=np.zeros(B, dtype=bool),
+            coverage=np.zeros(B, dtype=np.float32),
+            illegal=np.zeros((B, N), dtype=bool),
+            new_cell=np.zeros((B, N), dtype=bool),
+            applied_actions=np.zeros((B, N), dtype=np.int64),
+        )
         w = self.options.rewards
         self._weights = np.array(
             [
@@ -271,21 +287,23 @@ class World:
     ) -> npt.NDArray[Any]:
         """Every agent's observation ``[B, N, 7, H, W]`` through the one builder (``float32``,
         or its ``uint8`` fixed-point encoding; ``out``'s dtype wins when given)."""
-        B, M, H, W = self.B, self.M, self.H, self.W
-        explored = self.explored.reshape(B, M, H, W)
+        B, N, H, W = self.B, self.N, self.H, self.W
+        explored = self.explored
         q = self.options.obs_noise
         if q > 0.0:
-            flips = np.stack([rng.random((self.N, H, W)) < q for rng in self._noise_rngs])  # type: ignore[union-attr]
-            explored = np.broadcast_to(explored, (B, self.N, H, W)) ^ flips
-        return _build_observations(
-            self.obstacles,
+            flips = np.stack([rng.random((N, H * W)) < q for rng in self._noise_rngs])  # type: ignore[union-attr]
+            explored = np.broadcast_to(explored, (B, N, H * W)) ^ flips
+        if out is None:
+            out = np.empty((B, N, NUM_CHANNELS, H, W), dtype=dtype)
+        # the world's state is already in the builder's own flat layout
+        return fill_observations(
+            out,
+            self.obstacles.reshape(B, H * W),
             explored,
-            self.lfusion.reshape(B, M, H, W),
-            self.pos_rc,
+            self.lfusion,
+            self.pos,
             self.phase,
-            self.base,
-            out=out,
-            dtype=dtype,
+            self.base_flat,
         )
 
     def state(self) -> npt.NDArray[np.float32]:
@@ -341,17 +359,15 @@ class World:
         rngs: list[np.random.Generator] | None = None,
     ) -> StepOutcome:
         """Advance every environment by one step (``actions int [B, N]``); ``rngs`` (one per
-        environment) drive the communication model's losses."""
+        environment) drive the communication model's losses.
+
+        The outcome's arrays are the world's own, overwritten by the next step: copy what you
+        keep. (Fresh arrays every step cost one env about 4 us of its 40.)
+        """
         B, N = self.B, self.N
         act = np.ascontiguousarray(actions, dtype=np.int64).reshape(B, N)
         lost, snap_keep = self._comm_draws(rngs)
-        rewards = np.empty((B, N), dtype=np.float32)
-        illegal = np.empty((B, N), dtype=bool)
-        new_cell = np.empty((B, N), dtype=bool)
-        applied = np.empty((B, N), dtype=np.int64)
-        terminated = np.empty(B, dtype=bool)
-        truncated = np.empty(B, dtype=bool)
-        coverage = np.empty(B, dtype=np.float32)
+        res = self._outcome
         opts = self.options
         ok = kernels.step(
             act, self.pos, self.phase, self.t, self.max_steps, self.nbr, self.home_action,
@@ -359,21 +375,13 @@ class World:
             self.gt_explored, self.gt_left, self.visited_by, self.owner, self.makespan,
             self.illegal_count, self.holder, self.per_agent, opts.auto_return,
             opts.return_margin, self._weights, lost, snap_keep, self._queue_cell,
-            self._queue_count, opts.comm.delay, rewards, illegal, new_cell, applied,
-            terminated, truncated, self.pos_rc, coverage, self.free_count, self.W,
+            self._queue_count, opts.comm.delay, res.rewards, res.illegal, res.new_cell,
+            res.applied_actions, res.terminated, res.truncated, self.pos_rc, res.coverage,
+            self.free_count, self.W, self.returns,
         )  # fmt: skip
         if not ok:
             raise ValueError(f"actions must be in 0..{NUM_ACTIONS - 1}, got {act.tolist()}")
-        self.returns += rewards
-        return StepOutcome(
-            rewards=rewards,
-            terminated=terminated,
-            truncated=truncated,
-            coverage=coverage,
-            illegal=illegal,
-            new_cell=new_cell,
-            applied_actions=applied,
-        )
+        return res
 
     def _update_phases(self, b: int) -> None:
         kernels.update_phases(

@@ -63,8 +63,10 @@ def test_vector_env_contract():
     assert state.shape == (5, *venv.state_shape) and state.dtype == np.float32
     rng = np.random.default_rng(0)
     ended = 0
+    kept: list = []
     for _ in range(40):
         out = venv.step(rng.integers(0, 5, (5, 3)))
+        kept.append((out.rewards, out.rewards.copy(), out.terminated, out.terminated.copy()))
         assert out.obs.shape == obs.shape and out.rewards.shape == (5, 3)
         assert out.rewards.dtype == np.float32 and out.coverage.dtype == np.float32
         assert out.terminated.shape == out.truncated.shape == (5,)
@@ -75,6 +77,10 @@ def test_vector_env_contract():
             assert np.asarray(d["owner"]).shape == (6, 8)
         ended += len(out.episodes)
     assert ended >= 5  # every env hit the 30-step budget once
+    # each step's arrays are the caller's own: later steps do not overwrite them
+    for rewards, rewards_then, terminated, terminated_then in kept:
+        np.testing.assert_array_equal(rewards, rewards_then)
+        np.testing.assert_array_equal(terminated, terminated_then)
 
 
 def test_pinned_scenarios_stay_with_their_env(make_scenario):

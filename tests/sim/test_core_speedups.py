@@ -40,6 +40,35 @@ def test_batched_dilation_matches_the_oracle(shape):
     np.testing.assert_array_equal(dilate4(view), dilate_oracle(mask))
 
 
+def frontier_oracle(explored, obstacles):
+    h, w = explored.shape
+    out = np.zeros((h, w), bool)
+    for r in range(h):
+        for c in range(w):
+            if not explored[r, c] or obstacles[r, c]:
+                continue
+            for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < h and 0 <= cc < w and not explored[rr, cc] and not obstacles[rr, cc]:
+                    out[r, c] = True
+    return out
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 8), (8, 1), (6, 9)])
+def test_frontier_matches_its_definition(shape):
+    # explored obstacles (observation noise can mark them) are never frontier, nor do they
+    # count as an unexplored neighbour; one obstacle map broadcasts over several map copies
+    rng = np.random.default_rng(shape[0] * 10 + shape[1])
+    obstacles = rng.random((5, 1, *shape)) < 0.3
+    explored = rng.random((5, 3, *shape)) < 0.5
+    front = frontier_of(explored, obstacles)
+    assert front.shape == explored.shape
+    for b in range(5):
+        for m in range(3):
+            want = frontier_oracle(explored[b, m], obstacles[b, 0])
+            np.testing.assert_array_equal(front[b, m], want)
+
+
 def test_batched_distance_field_and_frontier_match_single_maps():
     rng = np.random.default_rng(0)
     obstacles = rng.random((40, 9, 13)) < 0.2

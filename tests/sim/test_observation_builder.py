@@ -4,12 +4,15 @@ oracle in the layouts the simulator feeds it: shared map, per-agent maps, UAVs s
 import numpy as np
 import pytest
 
-from uavfleet.core.fusion import frontier_of
+from uavfleet.core.fusion import FusionMap, frontier_of
 from uavfleet.core.observation import (
     OBS_FIXED_POINT,
     PHASE_VALUES,
     VISIT_NORM,
+    Phase,
     build_observations,
+    fill_observations,
+    observe,
 )
 
 
@@ -143,3 +146,53 @@ def test_vector_env_uint8_observations_match_float32_step_by_step(options):
         sim.make_vector_env(spec, num_envs=1, obs_dtype="float16")
     with pytest.raises(sim.SimConfigError, match="up to 21 UAVs"):
         sim.make_vector_env("random:12x12:0.0:22", num_envs=1, obs_dtype="uint8")
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"comm": "per-agent", "comm_loss": 0.3, "comm_delay": 2}],
+    ids=["shared", "per-agent"],
+)
+def test_simulator_observations_are_what_the_flight_agent_builds(options):
+    """The simulator feeds the builder its own flat layout (``fill_observations``); the flight
+    agent goes through ``observe`` with a FusionMap. Same state, same observation."""
+    import sim
+
+    env = sim.make_env("random:7x9:0.15:3:steps=40", **options)
+    obs, _ = env.reset(seed=3)
+    world = env.world
+    h, w = env.grid_shape
+    rng = np.random.default_rng(1)
+    for _ in range(60):  # the episode ends at its 40-step budget: restart once
+        positions = world.positions_rc()[0]
+        for k, agent in enumerate(env.possible_agents):
+            copy = k if world.per_agent else 0
+            fusion = FusionMap(
+                world.explored[0, copy].reshape(h, w), world.visits[0, copy].reshape(-1, h, w)
+            )
+            phase = Phase(int(world.phase[0, k]))
+            base = (int(world.base[0, 0]), int(world.base[0, 1]))
+            flight = observe(world.obstacles[0], fusion, positions, k, phase, base)
+            np.testing.assert_array_equal(obs[agent], flight)
+        actions = rng.integers(0, 5, len(env.agents)).tolist()
+        obs, *_ = env.step(dict(zip(env.agents, actions, strict=True)))
+        if not env.agents:
+            obs, _ = env.reset()
+
+
+def test_fill_observations_refuses_buffers_and_maps_that_do_not_fit():
+    e, n, h, w = 2, 3, 4, 5
+    obstacles = np.zeros((e, h * w), bool)
+    cells, phases, base = np.zeros((e, n), np.int64), np.zeros((e, n), np.int64), np.zeros(e, int)
+    out = np.empty((e, n, 7, h, w), np.float32)
+    two = np.zeros((e, 2, h * w), bool)  # two map copies for three agents
+    with pytest.raises(ValueError, match="2 map copies for 3 agents"):
+        fill_observations(out, obstacles, two, two.astype(np.int32), cells, phases, base)
+    one = np.zeros((e, 1, h * w), bool)
+    strided = np.empty((e, n, 9, h, w), np.float32)[:, :, :7]
+    with pytest.raises(ValueError, match="C-contiguous"):
+        fill_observations(strided, obstacles, one, one.astype(np.int32), cells, phases, base)
+    with pytest.raises(TypeError, match="float32 or uint8"):
+        fill_observations(
+            out.astype(np.float64), obstacles, one, one.astype(np.int32), cells, phases, base
+        )

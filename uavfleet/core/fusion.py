@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from uavfleet.core.errors import UavfleetError
-from uavfleet.core.planning import dilate4
+from uavfleet.core.planning import any_neighbour4
 
 VISIT_MAX = np.iinfo(np.uint16).max
 _MAGIC = b"UFM"
@@ -34,8 +34,11 @@ def frontier_of(
     explored: npt.NDArray[np.bool_], obstacles: npt.NDArray[np.bool_]
 ) -> npt.NDArray[np.bool_]:
     """Explored free cells with an unexplored free 4-neighbour, over the last two axes."""
-    unexplored_free = ~explored & ~obstacles
-    return explored & ~obstacles & dilate4(unexplored_free)
+    free = ~obstacles
+    frontier = any_neighbour4(np.less(explored, free))  # next to an unexplored free cell
+    frontier &= explored
+    frontier &= free
+    return frontier
 
 
 @dataclass(eq=False)

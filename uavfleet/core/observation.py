@@ -22,6 +22,7 @@ batched simulator offers it for training (``obs_dtype="uint8"``); flight uses fl
 
 from __future__ import annotations
 
+import functools
 import math
 from enum import IntEnum
 from typing import Any
@@ -89,79 +90,123 @@ def build_observations(
     batch = positions.shape[:-2]
     n = positions.shape[-2]
     h, w = obstacles.shape[-2:]
-    hw = h * w
-    c = len(OBS_CHANNELS)
     if out is None:
-        out = np.empty((*batch, n, c, h, w), dtype=dtype)
+        out = np.empty((*batch, n, NUM_CHANNELS, h, w), dtype=dtype)
+    if not out.flags.c_contiguous:
+        out[...] = build_observations(
+            obstacles, explored, lfusion, positions, phases, base, dtype=out.dtype
+        )
+        return out
+    e, hw = math.prod(batch), h * w
+    explored, lfusion = np.asarray(explored), np.asarray(lfusion)
+    m = max(explored.shape[-3], lfusion.shape[-3])
+    fill_observations(
+        out.reshape(e, n, NUM_CHANNELS, h, w),
+        _fit(obstacles, (*batch, h, w)).reshape(e, hw),
+        _fit(explored, (*batch, m, h, w)).reshape(e, m, hw),
+        _fit(lfusion, (*batch, m, h, w)).reshape(e, m, hw),
+        (positions @ _row_major(w)).reshape(e, n),
+        _fit(phases, (*batch, n)).reshape(e, n),
+        _fit(np.asarray(base) @ _row_major(w), batch).reshape(e),
+    )
+    return out
+
+
+def fill_observations(
+    out: npt.NDArray[Any],
+    obstacles: npt.NDArray[np.bool_],
+    explored: npt.NDArray[np.bool_],
+    lfusion: npt.NDArray[np.integer],
+    cells: npt.NDArray[np.integer],
+    phases: npt.NDArray[np.integer],
+    base_cells: npt.NDArray[np.integer],
+) -> npt.NDArray[Any]:
+    """The builder itself, on E environments with flat cells (``row * W + col``), written into
+    ``out [E, N, 7, H, W]`` (C-contiguous ``float32``, or ``uint8`` for the fixed-point encoding),
+    which it returns. :func:`build_observations` brings any other layout to this one; the
+    simulator, whose state is kept this way, calls it directly.
+
+    ``obstacles [E, HW]``; ``explored [E, M, HW]`` with M = 1 (one shared map) or M = N (each
+    agent's own copy) and ``lfusion`` of that shape or ``[E, 1, HW]``; ``cells [E, N]``;
+    ``phases [E, N]``; ``base_cells [E]``.
+    """
+    e, n, c, h, w = out.shape
+    hw = h * w
     kind = out.dtype
     if kind not in OBS_DTYPES:
         raise TypeError(f"observations are float32 or uint8, not {kind}")
+    if not out.flags.c_contiguous:
+        raise ValueError("fill_observations writes a C-contiguous buffer")
     fixed = kind == np.uint8
     if fixed and n > UINT8_MAX_AGENTS:
         raise ValueError(f"the uint8 encoding holds up to {UINT8_MAX_AGENTS} UAVs, not {n}")
+    m = explored.shape[1]
+    if m not in (1, n):
+        raise ValueError(f"{m} map copies for {n} agents: give one shared map or one per agent")
     one = OBS_FIXED_POINT if fixed else 1
-    if not out.flags.c_contiguous:
-        out[...] = build_observations(
-            obstacles, explored, lfusion, positions, phases, base, dtype=kind
-        )
-        return out
-    e = math.prod(batch)
-    explored, lfusion = np.asarray(explored), np.asarray(lfusion)
-    m = max(explored.shape[-3], lfusion.shape[-3])
-    # Flat per-environment views: [E, 1, HW] obstacles, [E, M, HW] maps (M = 1 for a shared map).
-    obst = _fit(obstacles, (*batch, h, w)).reshape(e, 1, hw)
-    expl = _fit(explored, (*batch, m, h, w)).reshape(e, m, hw)
-    lf = _fit(lfusion, (*batch, m, h, w)).reshape(e, m, hw)
     flat = out.reshape(e, n, c, hw)
     # The map channels are the same for every agent reading one map: fill them once per map
     # copy, then broadcast the whole block over the agents in one copy.
     block = flat if m == n else np.empty((e, m, c, hw), dtype=kind)
-    cells = (positions[..., 0] * w + positions[..., 1]).reshape(e, n)
-    env = np.arange(e)[:, None]
-    # Channels 0-5 straight from their sources, scaled on the way (one pass each).
-    scale = kind.type(one)
-    _put(block[:, :, 0], obst, scale)
-    block[:, :, 1] = 0
-    _put(block[:, :, 3], expl, scale)
-    frontier = frontier_of(expl.reshape(e, m, h, w), obst.reshape(e, 1, h, w))
-    _put(block[:, :, 4], frontier.reshape(e, m, hw), scale)
-    # integer min straight into the block: exact, and one pass instead of a temporary
-    np.minimum(lf, _VISIT_CAP, out=block[:, :, 5], casting="unsafe")
-    if fixed:
-        block[:, :, 5] *= OBS_FIXED_POINT // _VISIT_CAP
-    else:
-        block[:, :, 5] *= 1.0 / VISIT_NORM
-    block[:, :, 6] = 0
+    plane = block.transpose(2, 0, 1, 3)  # plane[k]: channel k of every map copy, [E, M, HW]
+    # Channels 0-5 as counts first (0/1 maps, visits capped), scaled below: plain assignments,
+    # which cast on the way for a fraction of a ufunc call's cost, the cost one env pays.
+    obst = obstacles.reshape(e, 1, hw)
+    plane[0] = obst
+    plane[1] = 0
+    plane[3] = explored
+    plane[4] = frontier_of(explored.reshape(e, m, h, w), obst.reshape(e, 1, h, w)).reshape(e, m, hw)
+    plane[5] = np.minimum(lfusion, _VISIT_CAP)
+    plane[6] = 0
     # Teammates: every agent's cell goes into the block's teammates channel; below, each agent
     # takes itself out of it. A count over all E*HW cells is cheapest for a few environments;
     # for many it would zero and convert a large array, so add one agent index at a time there
     # (within one index no two updates hit one cell).
+    self_at, state_at, env_cells = _offsets(e, n, c, hw)
     if e * hw <= _COUNT_ALL_MAX:
-        counts = np.bincount((env * hw + cells).ravel(), minlength=e * hw)
-        _put(block[:, :, 2], counts.reshape(e, 1, hw), scale)
+        plane[2] = np.bincount((cells + env_cells).ravel(), minlength=e * hw).reshape(e, 1, hw)
     else:
-        block[:, :, 2] = 0
-        rows = env[:, 0]
+        plane[2] = 0
+        rows = np.arange(e)
         for k in range(n):
-            block[rows, :, 2, cells[:, k]] += scale
+            block[rows, :, 2, cells[:, k]] += 1
+    if fixed:  # twelfths: counts * 12, capped visits * 12 / 4 (exact in integers)
+        block *= OBS_FIXED_POINT
+        plane[5] //= _VISIT_CAP
+    else:
+        plane[5] *= kind.type(1.0 / VISIT_NORM)
     if block is not flat:
         flat[...] = block
-    agent = np.arange(n)[None, :]
-    flat[env, agent, 1, cells] = one
-    flat[env, agent, 2, cells] -= one  # (env, agent) pairs are distinct: no lost updates
-    base = np.asarray(base)
-    base_cell = _fit(base[..., 0] * w + base[..., 1], batch).reshape(e, 1)
-    values = (_PHASE_FIXED if fixed else PHASE_VALUES)[_fit(phases, (*batch, n)).reshape(e, n)]
-    flat[env, agent, 6, base_cell] = values
+    # Each agent's own cells, as flat indices into ``out``: itself, itself out of the
+    # teammates, its phase on the base cell. (env, agent) pairs are distinct: no lost updates.
+    values = out.reshape(-1)
+    at = self_at + cells
+    values[at] = one
+    at += hw
+    values[at] -= one
+    phase_values = _PHASE_FIXED if fixed else PHASE_VALUES
+    values[state_at + base_cells.reshape(e, 1)] = phase_values[phases]
     return out
 
 
-def _put(dst: npt.NDArray[Any], src: npt.NDArray[Any], scale: Any) -> None:
-    """``dst[...] = src * scale`` in one pass (a plain copy for float32's scale of 1)."""
-    if scale == 1:
-        dst[...] = src
-    else:
-        np.multiply(src, scale, out=dst, casting="unsafe")
+@functools.lru_cache(maxsize=64)
+def _row_major(w: int) -> npt.NDArray[np.int64]:
+    """``(row, col) @ _row_major(w)`` is the flat cell ``row * w + col``."""
+    weights = np.array([w, 1], dtype=np.int64)
+    weights.setflags(write=False)
+    return weights
+
+
+@functools.lru_cache(maxsize=64)
+def _offsets(e: int, n: int, c: int, hw: int) -> tuple[npt.NDArray[np.intp], ...]:
+    """Flat indices into ``[E, N, C, HW]``: cell 0 of each (env, agent) observation's self
+    channel and of its state channel, ``[E, N]`` each, and each environment's first cell in
+    ``[E, HW]``, ``[E, 1]`` (read-only, shared between calls)."""
+    first = (np.arange(e * n, dtype=np.intp) * (c * hw)).reshape(e, n)
+    offsets = (first + hw, first + 6 * hw, np.arange(0, e * hw, hw, dtype=np.intp).reshape(e, 1))
+    for arr in offsets:
+        arr.setflags(write=False)
+    return offsets
 
 
 def _fit(x: npt.ArrayLike, shape: tuple[int, ...]) -> npt.NDArray[Any]:

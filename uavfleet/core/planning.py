@@ -17,34 +17,40 @@ UNREACHABLE = -1
 
 
 @functools.lru_cache(maxsize=64)
-def _neighbour_pairs(cells: int, rows: int, cols: int) -> tuple[npt.NDArray[np.bool_], ...]:
-    """For ``cells`` flat cells of stacked ``rows x cols`` maps: ``bool [cells - cols]``, cells
-    ``c`` and ``c + cols`` lie in one map, and ``bool [cells - 1]``, ``c`` and ``c + 1`` lie on
-    one row."""
-    index = np.arange(cells)
-    vertical = (index[:-cols] % (rows * cols)) < (rows - 1) * cols
-    horizontal = (index[:-1] % cols) != cols - 1
-    for pairs in (vertical, horizontal):
-        pairs.setflags(write=False)
-    return vertical, horizontal
+def _edges(cells: int, rows: int, cols: int) -> tuple[npt.NDArray[np.bool_], ...]:
+    """For ``cells`` flat cells of stacked ``rows x cols`` maps, ``bool [cells]`` each: the cell
+    has a neighbour above, below, to the left, to the right (in its own map)."""
+    index = np.arange(cells) % (rows * cols)
+    col = index % cols
+    edges = (index >= cols, index < (rows - 1) * cols, col != 0, col != cols - 1)
+    for edge in edges:
+        edge.setflags(write=False)
+    return edges
+
+
+def any_neighbour4(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+    """Cells with a 4-neighbour in ``mask`` (over the last two axes; the cell itself does not
+    count)."""
+    rows, cols = mask.shape[-2:]
+    # Every map's cells in one flat run with a row of padding at both ends, read shifted by a row
+    # and by a cell, with the reads that would cross a map or a row edge masked out: a few long
+    # runs instead of a strided 2-D slice per map row (which costs twice as much for a batch),
+    # and few enough numpy calls for one map.
+    size = mask.size
+    up, down, left, right = _edges(size, rows, cols)
+    padded = np.zeros(size + 2 * cols, dtype=bool)
+    padded[cols : cols + size].reshape(mask.shape)[...] = mask
+    found = padded[:size] & up
+    found |= padded[2 * cols :] & down
+    found |= padded[cols - 1 : cols - 1 + size] & left
+    found |= padded[cols + 1 : cols + 1 + size] & right
+    return found.reshape(mask.shape)
 
 
 def dilate4(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
     """``mask`` grown by one cell in the four grid directions (over the last two axes)."""
-    rows, cols = mask.shape[-2:]
-    # Every map's cells in one flat run, shifted by a row and by a cell, with the pairs that
-    # would cross a map or a row end masked out: one long run per shift is about twice as fast
-    # as a strided 2-D slice per map row (a batch of 256 20x20 maps: 31 us instead of 64).
-    flat = np.ascontiguousarray(mask, dtype=bool).reshape(-1)
-    vertical, horizontal = _neighbour_pairs(flat.size, rows, cols)
-    grown = flat.copy()
-    if rows > 1:
-        grown[cols:] |= flat[:-cols] & vertical
-        grown[:-cols] |= flat[cols:] & vertical
-    if cols > 1:
-        grown[1:] |= flat[:-1] & horizontal
-        grown[:-1] |= flat[1:] & horizontal
-    return grown.reshape(mask.shape)
+    grown = any_neighbour4(mask)
+    return np.logical_or(grown, mask, out=grown)
 
 
 def distance_field(
