@@ -113,6 +113,40 @@ def test_resume_survives_an_environment_that_no_longer_unpickles(tmp_path, tiny_
     assert len(read_metrics(tmp_path / "metrics.csv")) == 3
 
 
+def _float32_env(cfg):
+    import sim
+    from uavfleet.train.envs import ConcatVectorEnv, sim_options
+
+    envs = [
+        sim.make_vector_env(spec, num_envs=count, **sim_options(cfg))
+        for spec, count in zip(cfg.env, cfg.env_counts, strict=True)
+    ]
+    return ConcatVectorEnv(envs)
+
+
+def test_the_uint8_rollout_trains_exactly_as_float32_observations_would(tmp_path, tiny_config):
+    # The trainer's env observes in the builder's uint8 encoding and its rollout keeps it (a
+    # quarter of the memory); decoded per minibatch, every value is the float32 observation.
+    cfg = tiny_config.replace(
+        total_steps=8 * 16 * 2, imitate_teacher="greedy", imitate_rounds=1, imitate_steps=128
+    )
+    fixed = Trainer(cfg, tmp_path / "u8")
+    assert fixed.buffer.obs.dtype == torch.uint8
+    fixed.run(export=False)
+    floats = Trainer(cfg, tmp_path / "f32", env=_float32_env(cfg))
+    assert floats.buffer.obs.dtype == torch.float32
+    floats.run(export=False)
+    a = torch.load(tmp_path / "u8" / "checkpoint.pt", weights_only=False)
+    b = torch.load(tmp_path / "f32" / "checkpoint.pt", weights_only=False)
+    for name in a["nets"]:
+        torch.testing.assert_close(a["nets"][name], b["nets"][name], rtol=0, atol=0)
+    # a checkpoint of a float32 env resumes on a float32 buffer
+    resumed = Trainer(cfg.replace(total_steps=8 * 16 * 3), tmp_path / "f32")
+    assert resumed.buffer.obs.dtype == torch.uint8  # the trainer's own env, until it resumes
+    assert resumed.run(resume=True, export=False).updates == 3
+    assert resumed.buffer.obs.dtype == torch.float32
+
+
 def test_resume_refuses_another_config(tmp_path, tiny_config):
     train(tiny_config.replace(total_steps=8 * 16), tmp_path, export=False)
     with pytest.raises(TrainError, match="learning_rate"):

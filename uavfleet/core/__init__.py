@@ -21,6 +21,7 @@ from uavfleet.core.observation import (
     VISIT_NORM,
     Phase,
     build_observations,
+    decode_fixed,
     observe,
 )
 from uavfleet.core.planning import (
@@ -69,6 +70,7 @@ __all__ = [
     "UavfleetError",
     "action_between",
     "build_observations",
+    "decode_fixed",
     "distance_field",
     "distance_from",
     "frontier_of",

@@ -189,6 +189,14 @@ def fill_observations(
     return out
 
 
+def decode_fixed(fixed: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+    """The float32 observations of the builder's ``uint8`` encoding (``value * 12``), bit for
+    bit what the builder writes in float32."""
+    decoded: npt.NDArray[np.float32] = fixed.astype(np.float32)
+    decoded /= np.float32(OBS_FIXED_POINT)
+    return decoded
+
+
 @functools.lru_cache(maxsize=64)
 def _row_major(w: int) -> npt.NDArray[np.int64]:
     """``(row, col) @ _row_major(w)`` is the flat cell ``row * w + col``."""

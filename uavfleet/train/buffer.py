@@ -6,6 +6,14 @@ from dataclasses import dataclass
 
 import torch
 
+from uavfleet.core.observation import OBS_FIXED_POINT
+
+
+def float_obs(obs: torch.Tensor) -> torch.Tensor:
+    """Observations as the networks take them: the builder's uint8 encoding divided by
+    ``OBS_FIXED_POINT`` (bit for bit the float32 observation), float32 as they are."""
+    return obs.float().div_(OBS_FIXED_POINT) if obs.dtype == torch.uint8 else obs
+
 
 def compute_gae(
     rewards: torch.Tensor,
@@ -39,7 +47,7 @@ def compute_gae(
 class RolloutBuffer:
     """One rollout of the batched env: T steps of B environments with N agents each."""
 
-    obs: torch.Tensor  # float32 [T, B, N, C, H, W]
+    obs: torch.Tensor  # [T, B, N, C, H, W] as the env gives them: uint8 encoding or float32
     masks: torch.Tensor  # bool [T, B, N, 5]
     actions: torch.Tensor  # int64 [T, B, N]
     logprobs: torch.Tensor  # float32 [T, B, N]
@@ -57,10 +65,11 @@ class RolloutBuffer:
         obs_shape: tuple[int, ...],
         state_shape: tuple[int, ...] | None,
         num_actions: int,
+        obs_dtype: torch.dtype = torch.float32,
     ) -> RolloutBuffer:
         t, b, n = num_steps, num_envs, num_agents
         return cls(
-            obs=torch.zeros((t, b, n, *obs_shape)),
+            obs=torch.zeros((t, b, n, *obs_shape), dtype=obs_dtype),
             masks=torch.zeros((t, b, n, num_actions), dtype=torch.bool),
             actions=torch.zeros((t, b, n), dtype=torch.int64),
             logprobs=torch.zeros((t, b, n)),

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from uavfleet.core.observation import UINT8_MAX_AGENTS
 from uavfleet.train.config import ConfigError, TrainConfig
 
 
@@ -19,7 +20,7 @@ from uavfleet.train.config import ConfigError, TrainConfig
 class StepOut:
     """The fields of a vector env step that training reads, concatenated over sub-envs."""
 
-    obs: npt.NDArray[np.float32]
+    obs: npt.NDArray[Any]  # float32, or the builder's uint8 encoding (see obs_dtype)
     rewards: npt.NDArray[np.float32]
     terminated: npt.NDArray[np.bool_]
     truncated: npt.NDArray[np.bool_]
@@ -35,28 +36,27 @@ class ConcatVectorEnv:
             raise ValueError("no environments")
         self.envs = envs
         first = envs[0]
+        dtype = np.dtype(getattr(first, "obs_dtype", np.float32))
         for env in envs[1:]:
             if env.num_agents != first.num_agents or tuple(env.obs_shape) != tuple(first.obs_shape):
                 raise ConfigError("the training env specs disagree on agents or observation shape")
+            if np.dtype(getattr(env, "obs_dtype", np.float32)) != dtype:
+                raise ConfigError("the training envs disagree on the observation dtype")
         self.num_agents = int(first.num_agents)
         self.obs_shape = tuple(first.obs_shape)
+        self.obs_dtype = dtype
         self.state_shape = tuple(first.state_shape)
         self.grid_shape = tuple(first.grid_shape)
         self.counts = [int(env.num_envs) for env in envs]
         self.num_envs = sum(self.counts)
         self._bounds = np.cumsum([0, *self.counts])
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        for env in self.envs:
-            _relink_views(env)
-
     @property
     def scenarios(self) -> list[Any]:
         """The scenario each environment is playing now."""
         return [scn for env in self.envs for scn in env.scenarios]
 
-    def reset(self, seed: int) -> npt.NDArray[np.float32]:
+    def reset(self, seed: int) -> npt.NDArray[Any]:
         return np.concatenate([env.reset(seed + 7919 * i) for i, env in enumerate(self.envs)])
 
     def action_masks(self) -> npt.NDArray[np.bool_]:
@@ -84,20 +84,6 @@ class ConcatVectorEnv:
         )
 
 
-def _relink_views(env: Any) -> None:
-    """Restore the array views that pickling splits apart.
-
-    With one shared map, ``sim.world.World`` keeps its ground-truth maps as views of the shared
-    copy (``gt_explored = explored[:, 0]``); pickle stores the two separately, so after a
-    checkpoint round trip coverage would stop updating. Re-take the views. (Better done by
-    ``World.__setstate__`` in sim; reported.)
-    """
-    world = getattr(env, "world", None)
-    if world is not None and not getattr(world, "per_agent", True):
-        world.gt_explored = world.explored[:, 0]
-        world.gt_left = world.left[:, 0]
-
-
 def sim_options(cfg: TrainConfig) -> dict[str, Any]:
     """Keyword options for ``sim.make_vector_env`` from the config."""
     import sim
@@ -116,11 +102,14 @@ def sim_options(cfg: TrainConfig) -> dict[str, Any]:
 
 
 def make_training_env(cfg: TrainConfig) -> ConcatVectorEnv:
+    """The batched envs of ``cfg.env``, observing in the builder's uint8 encoding (a quarter of
+    the rollout's memory, and a faster step) where the fleet is small enough for it."""
     import sim
 
     options = sim_options(cfg)
+    obs_dtype = "uint8" if cfg.num_agents <= UINT8_MAX_AGENTS else "float32"
     envs = [
-        sim.make_vector_env(spec, num_envs=count, **options)
+        sim.make_vector_env(spec, num_envs=count, obs_dtype=obs_dtype, **options)
         for spec, count in zip(cfg.env, cfg.env_counts, strict=True)
     ]
     return ConcatVectorEnv(envs)

@@ -29,7 +29,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from uavfleet.baselines import make_baseline
-from uavfleet.core import OBS_CHANNELS, OBS_FIXED_POINT, PHASE_VALUES, Phase, Policy
+from uavfleet.core import OBS_CHANNELS, OBS_FIXED_POINT, PHASE_VALUES, Phase, Policy, decode_fixed
+from uavfleet.train.buffer import float_obs
 from uavfleet.train.networks import masked_logits
 
 if TYPE_CHECKING:
@@ -114,9 +115,11 @@ class DaggerCollector:
         rewards = np.empty((steps, b_count, n), dtype=np.float32)
         dones = np.empty((steps, b_count), dtype=bool)
         for t in range(steps):
-            obs = self.obs
+            # the env may observe in the builder's uint8 encoding already (the trainer's does)
+            fixed = self.obs.dtype == np.uint8
+            obs = decode_fixed(self.obs) if fixed else self.obs
             mask = env.action_masks()
-            obs_q[t] = np.rint(obs * OBS_FIXED_POINT)
+            obs_q[t] = self.obs if fixed else np.rint(obs * OBS_FIXED_POINT)
             masks[t] = mask
             labels[t] = np.stack([self.teachers[b].act(obs[b], mask[b]) for b in range(b_count)])
             if student_flies:
@@ -170,7 +173,7 @@ def fit(
         order = trainer.rng.permutation(size)
         for start in range(0, size - mb + 1, mb):
             idx = order[start : start + mb]
-            obs = torch.from_numpy(data.obs[idx]).float().div_(OBS_FIXED_POINT)
+            obs = float_obs(torch.from_numpy(data.obs[idx]))
             masks = torch.from_numpy(data.masks[idx])
             target = torch.from_numpy(data.actions[idx])
             returns = torch.from_numpy(data.returns[idx])

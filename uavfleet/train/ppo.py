@@ -34,7 +34,7 @@ from torch import nn
 
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.grid import NUM_ACTIONS
-from uavfleet.train.buffer import RolloutBuffer, compute_gae
+from uavfleet.train.buffer import RolloutBuffer, compute_gae, float_obs
 from uavfleet.train.config import ConfigError, TrainConfig, from_dict
 from uavfleet.train.metrics import MetricsLog, episode_summary
 from uavfleet.train.networks import (
@@ -258,14 +258,7 @@ class Trainer:
         self.init_wall_s = 0.0
         if cfg.init_from:
             self._init_nets(cfg.init_from)
-        self.buffer = RolloutBuffer.allocate(
-            cfg.num_steps,
-            env.num_envs,
-            cfg.num_agents,
-            self.obs_shape,
-            self.state_shape,
-            NUM_ACTIONS,
-        )
+        self.buffer = self._allocate_buffer()
         self.update = 0
         self.global_step = 0
         self.imitated = False
@@ -274,6 +267,20 @@ class Trainer:
         self.next_obs: torch.Tensor | None = None
         self.next_masks: torch.Tensor | None = None
         self.next_state: torch.Tensor | None = None
+
+    def _allocate_buffer(self) -> RolloutBuffer:
+        """A rollout buffer holding observations in the env's own dtype (uint8 encoding: a
+        quarter of the float32 memory; decoded per minibatch)."""
+        dtype = np.dtype(getattr(self.env, "obs_dtype", np.float32))
+        return RolloutBuffer.allocate(
+            self.cfg.num_steps,
+            self.env.num_envs,
+            self.cfg.num_agents,
+            self.obs_shape,
+            self.state_shape,
+            NUM_ACTIONS,
+            obs_dtype=torch.uint8 if dtype == np.uint8 else torch.float32,
+        )
 
     def _init_nets(self, source: str) -> None:
         """Start from another run's networks (not its optimizer, counters or episodes)."""
@@ -300,7 +307,8 @@ class Trainer:
     # ------------------------------------------------------------------ env plumbing
 
     def _observe(self, obs: np.ndarray) -> None:
-        self.next_obs = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
+        # as the env gives it (float32 or the uint8 encoding); float_obs() before a network
+        self.next_obs = torch.from_numpy(np.ascontiguousarray(obs))
         self.next_masks = torch.from_numpy(
             np.ascontiguousarray(self.env.action_masks(), dtype=bool)
         )
@@ -325,7 +333,9 @@ class Trainer:
                 assert self.next_state is not None
                 buf.states[step] = self.next_state
             with torch.no_grad():
-                logits, values = self.nets.logits_and_values(self.next_obs, self.next_state)
+                logits, values = self.nets.logits_and_values(
+                    float_obs(self.next_obs), self.next_state
+                )
                 logp_all = _log_probs(logits, self.next_masks)
                 b, n = logp_all.shape[:2]
                 action = torch.multinomial(
@@ -357,7 +367,7 @@ class Trainer:
             ent_coef = cfg.ent_coef + (cfg.ent_coef_final - cfg.ent_coef) * frac_done
 
         with torch.no_grad():
-            next_value = nets.values(self.next_obs, self.next_state)  # type: ignore[arg-type]
+            next_value = nets.values(float_obs(self.next_obs), self.next_state)  # type: ignore[arg-type]
             advantages, returns = compute_gae(
                 buf.rewards, buf.values, buf.dones, next_value, cfg.gamma, cfg.gae_lambda
             )
@@ -377,7 +387,7 @@ class Trainer:
             with torch.no_grad():
                 for lo in range(0, size, 1024):
                     sl = slice(lo, lo + 1024)
-                    logits, values = nets.evaluate(b_obs[sl], None)
+                    logits, values = nets.evaluate(float_obs(b_obs[sl]), None)
                     lp = _log_probs(logits, b_masks[sl].unsqueeze(1))
                     acts = b_actions[sl].unsqueeze(1).expand(-1, lp.shape[1], -1)
                     old_lp.append(lp.gather(-1, acts.unsqueeze(-1)).squeeze(-1))
@@ -398,9 +408,8 @@ class Trainer:
             order = torch.from_numpy(self.rng.permutation(size))
             for start in range(0, size, mb_envsteps):
                 mb_inds = order[start : start + mb_envsteps]
-                logits, newvalue = nets.evaluate(
-                    b_obs[mb_inds], None if b_states is None else b_states[mb_inds], warmup
-                )
+                mb_states = None if b_states is None else b_states[mb_inds]
+                logits, newvalue = nets.evaluate(float_obs(b_obs[mb_inds]), mb_states, warmup)
                 mb_masks = b_masks[mb_inds].unsqueeze(1)
                 logp_all = _log_probs(logits, mb_masks)
                 mb_actions = b_actions[mb_inds].unsqueeze(1).expand(-1, logits.shape[1], -1)
@@ -529,6 +538,7 @@ class Trainer:
         env = _restore_env(state["env"])
         if env is not None:
             self.env = env
+            self.buffer = self._allocate_buffer()  # an older run's env may observe in float32
             self.next_obs, self.next_masks = state["next_obs"], state["next_masks"]
             self.next_state = state["next_state"]
         else:
