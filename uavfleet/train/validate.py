@@ -90,37 +90,3 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
-
-
-def evaluation_from_results(
-    results_jsonl: str | Path, policy_method: str, command: str = ""
-) -> dict[str, Any]:
-    """The card's ``evaluation`` dict from ``uavfleet eval``'s results.jsonl: per condition
-    (comm model, loss, delay) and method, coverage, full-coverage rate, makespan / LB, overlap."""
-    import json
-
-    rows = [json.loads(line) for line in Path(results_jsonl).read_text().splitlines() if line]
-    groups: dict[tuple[str, float, int], dict[str, list[dict[str, Any]]]] = {}
-    for row in rows:
-        key = (row["comm"], float(row["comm_loss"]), int(row["comm_delay"]))
-        groups.setdefault(key, {}).setdefault(row["method"], []).append(row)
-    conditions = []
-    for (comm, loss, delay), methods in sorted(groups.items(), key=lambda kv: kv[0][1]):
-        entry: dict[str, Any] = {"comm": comm, "comm_loss": loss, "comm_delay": delay}
-        for method, items in methods.items():
-            ratios = [r["makespan_ratio"] for r in items if r["makespan_ratio"] is not None]
-            spans = [r["makespan"] for r in items if r["makespan"] is not None]
-            name = "policy" if method == policy_method else method
-            entry[name] = {
-                "maps": len(items),
-                "coverage_mean": round(float(np.mean([r["coverage"] for r in items])), 4),
-                "full_coverage_rate": round(
-                    float(np.mean([r["coverage"] >= 1.0 for r in items])), 4
-                ),
-                "makespan_median": float(np.median(spans)) if spans else None,
-                "makespan_ratio_median": round(float(np.median(ratios)), 3) if ratios else None,
-                "overlap_mean": round(float(np.mean([r["overlap"] for r in items])), 4),
-            }
-        conditions.append(entry)
-    suite = rows[0].get("suite") if rows else None
-    return {"suite": suite, "command": command, "conditions": conditions}
