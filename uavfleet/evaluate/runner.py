@@ -191,6 +191,27 @@ def fit_scenarios(spec: MethodSpec, scenarios: Sequence[Scenario]) -> list[Scena
 # --------------------------------------------------------------------------- one chunk
 
 
+def fly_episodes(env: Any, policies: Sequence[Policy], obs: npt.NDArray[Any]) -> list[Any]:
+    """Step the vector ``env``, just reset to ``obs``, with ``policies[k]`` flying environment
+    k (one policy object may fly several) until each has ended an episode; the first episode's
+    ``EpisodeStats`` of every environment, in order. Finished environments wait meanwhile."""
+    b = env.num_envs
+    stats: dict[int, Any] = {}
+    limit = max(s.max_steps for s in env.scenarios) + 1
+    actions = np.zeros((b, env.num_agents), dtype=np.int64)
+    for _ in range(limit):
+        masks = env.action_masks()
+        for k, policy in enumerate(policies):
+            actions[k] = 0 if k in stats else policy.act(obs[k], masks[k])
+        out = env.step(actions)
+        obs = out.obs
+        for ep in out.episodes:
+            stats.setdefault(ep.env_index, ep)
+        if len(stats) == b:
+            return [stats[k] for k in range(b)]
+    raise EvalError("an episode did not end within its step budget")  # pragma: no cover
+
+
 def run_chunk(task: _Task) -> tuple[list[dict[str, Any]], npt.NDArray[np.int16] | None]:
     """Run one episode of each scenario of the chunk; rows in scenario order."""
     import sim  # the simulator is needed only where episodes run
@@ -204,23 +225,8 @@ def run_chunk(task: _Task) -> tuple[list[dict[str, Any]], npt.NDArray[np.int16] 
     policies = _make_policies(spec, b)
     for k, (policy, scn) in enumerate(zip(policies, scenarios, strict=True)):
         policy.reset(scn, seed0 + k)
-    obs = env.reset(seed=seed0)
-    stats: dict[int, Any] = {}
-    limit = max(s.max_steps for s in scenarios) + 1
-    actions = np.zeros((b, env.num_agents), dtype=np.int64)
-    for _ in range(limit):
-        masks = env.action_masks()
-        for k, policy in enumerate(policies):
-            actions[k] = 0 if k in stats else policy.act(obs[k], masks[k])
-        out = env.step(actions)
-        obs = out.obs
-        for ep in out.episodes:
-            stats.setdefault(ep.env_index, ep)
-        if len(stats) == b:
-            break
+    stats = fly_episodes(env, policies, env.reset(seed=seed0))
     env.close()
-    if len(stats) != b:  # pragma: no cover - the simulator truncates at max_steps
-        raise EvalError("an episode did not end within its step budget")
     rows = []
     for k in range(b):
         ep, scn = stats[k], originals[k]

@@ -35,25 +35,14 @@ def run_policy(
 ) -> dict[str, float]:
     """One episode per scenario with ``runtime.act`` (its card's decision); summary figures."""
     import sim
+    from uavfleet.evaluate.runner import fly_episodes
 
     grid = runtime.grid_shape
     padded = [s.padded(*grid) for s in scenarios]
     env = sim.make_vector_env(padded, num_envs=len(padded), **comm)
     obs = env.reset(seed=seed)
     runtime.reset(padded[0], seed)
-    done: dict[int, Any] = {}
-    actions = np.zeros((len(padded), env.num_agents), dtype=np.int64)
-    for _ in range(max(s.max_steps for s in padded) + 1):
-        masks = env.action_masks()
-        for b in range(len(padded)):
-            actions[b] = 0 if b in done else runtime.act(obs[b], masks[b])
-        out = env.step(actions)
-        obs = out.obs
-        for ep in out.episodes:
-            done.setdefault(ep.env_index, ep)
-        if len(done) == len(padded):
-            break
-    eps = [done[i] for i in range(len(padded))]
+    eps = fly_episodes(env, [runtime] * len(padded), obs)
     cov = np.array([e.coverage for e in eps])
     ratios = [e.makespan / e.lower_bound for e in eps if e.makespan is not None]
     return {
