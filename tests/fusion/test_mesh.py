@@ -24,8 +24,8 @@ KEY = bytes(range(100, 132))
 SHAPE = (5, 8)
 
 
-def cfg(vid, port, *, listen=False, key=KEY, mission="m1", **kw) -> MeshConfig:
-    ep = [endpoint(port)]
+def cfg(vid, port, *, listen=False, key=KEY, mission="m1", scheme="tcp", **kw) -> MeshConfig:
+    ep = [endpoint(port).replace("tcp/", f"{scheme}/", 1)]
     return MeshConfig(
         mission,
         vid,

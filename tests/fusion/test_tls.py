@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from tests.fusion.procs import free_port
-from tests.fusion.test_mesh import KEY, SHAPE, until
+from tests.fusion.test_mesh import cfg, until
 from tests.fusion.tls_certs import FleetCA, zenoh_tls_config
 from uavfleet.fusion.mesh import Mesh, MeshConfig
 
@@ -17,18 +17,7 @@ pytestmark = pytest.mark.zenoh
 
 
 def tls_node(vid: int, port: int, config: Path, *, listen: bool = False) -> MeshConfig:
-    endpoint = [f"tls/127.0.0.1:{port}"]
-    return MeshConfig(
-        "m1",
-        vid,
-        3,
-        SHAPE,
-        listen=endpoint if listen else [],
-        connect=[] if listen else endpoint,
-        key=KEY,
-        lease_s=2.0,
-        zenoh_config_file=str(config),
-    )
+    return cfg(vid, port, listen=listen, scheme="tls", zenoh_config_file=str(config))
 
 
 def node_config(tmp_path: Path, ca: FleetCA, vehicle: str, trusted: FleetCA | None = None) -> Path:
