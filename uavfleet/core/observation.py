@@ -11,8 +11,10 @@ Channels (``float32 [C, H, W]``, in this order; see docs/observation.md):
 6. ``state``      0 everywhere except the base cell, which holds the agent's phase:
                   ``1/3`` exploring, ``2/3`` returning, ``1`` done
 
-The builder is vectorized over any leading batch axes (environments), so the batched simulator
-and a single agent in flight call the very same function.
+The builder is vectorized over any leading batch axes (environments). ``build_observations``
+takes any of them in (row, col) form and hands them, flattened, to ``fill_observations``, which
+computes every channel; the batched simulator, whose state is flat already, calls
+``fill_observations`` directly, and a single agent in flight reaches it through ``observe``.
 
 Besides ``float32`` it writes a lossless ``uint8`` encoding, ``value * OBS_FIXED_POINT``: every
 channel value is a multiple of 1/12 (0/1 maps, visits in quarters, phases in thirds), so
