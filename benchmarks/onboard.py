@@ -52,7 +52,7 @@ def decision_times(policy_dir: Path, grid: tuple[int, int], n: int, rng: np.rand
     own = FusionMap.empty(scn.shape, 3)
     peer = FusionMap.empty(scn.shape, 3)
     free = np.argwhere(~scn.obstacles)
-    total, policy_only, total_cpu = [], [], []
+    total, policy_only, total_cpu, fell_back = [], [], [], []
     obs1 = decider.observation(own, scn.starts[0], scn.starts[1:], 0)[None]
     mask1 = np.ones((1, 5), bool)
     for k in range(n + 50):
@@ -62,7 +62,7 @@ def decision_times(policy_dir: Path, grid: tuple[int, int], n: int, rng: np.rand
         cell = tuple(int(x) for x in free[k % len(free)])
         c0, t0 = time.thread_time(), time.perf_counter()
         own.merge(peer)
-        decider.decide(own, cell, [scn.starts[1], scn.starts[2]], {scn.starts[1]})
+        decision = decider.decide(own, cell, [scn.starts[1], scn.starts[2]], {scn.starts[1]})
         t1, c1 = time.perf_counter(), time.thread_time()
         runtime.act(obs1, mask1)
         t2 = time.perf_counter()
@@ -70,7 +70,8 @@ def decision_times(policy_dir: Path, grid: tuple[int, int], n: int, rng: np.rand
             total.append((t1 - t0) * 1e3)
             policy_only.append((t2 - t1) * 1e3)
             total_cpu.append((c1 - c0) * 1e3)
-    return np.array(total), np.array(policy_only), np.array(total_cpu)
+            fell_back.append(decision.fallback)
+    return np.array(total), np.array(policy_only), np.array(total_cpu), np.array(fell_back)
 
 
 def part_decisions(n: int, policy20: Path | None) -> None:
@@ -91,13 +92,21 @@ def part_decisions(n: int, policy20: Path | None) -> None:
             else:
                 pdir = random_policy(Path(tmp) / f"random-{grid[0]}", grid)
                 label = "untrained (random init)"
-            total, pol, cpu = decision_times(pdir, grid, n, rng)
+            total, pol, cpu, fell_back = decision_times(pdir, grid, n, rng)
             print(
                 f"{grid[0]}x{grid[1]:<3} {label:<26} {np.median(total):7.3f} "
                 f"{np.percentile(total, 99):7.3f} {np.median(cpu):8.3f} "
                 f"{np.percentile(cpu, 99):8.3f} {np.median(pol):10.3f} "
                 f"{np.percentile(pol, 99):7.3f}"
             )
+            # The synthetic decisions jump to explored cells, so the planner fallback (a BFS
+            # per decision) runs far more often than in flight: time the two paths apart.
+            for name, part in (("policy", total[~fell_back]), ("fallback", total[fell_back])):
+                if len(part):
+                    print(
+                        f"{'':6} {name + ' decisions':<26} {np.median(part):7.3f} "
+                        f"{np.percentile(part, 99):7.3f}   ({len(part)} of {len(total)})"
+                    )
 
 
 def part_demo(area: Path, policy: str, time_scale: float) -> None:
