@@ -16,10 +16,12 @@ from gymnasium.utils import seeding
 from sim.sources import ScenarioLike, ScenarioSource, SimConfigError, resolve_source
 from sim.world import EpisodeStats, SimOptions, World, state_channel_names
 from uavfleet.core.observation import NUM_CHANNELS, UINT8_MAX_AGENTS
+from uavfleet.core.observation import OBS_DTYPES as BUILDER_DTYPES
 from uavfleet.core.scenario import Scenario
 
-#: Observation encodings the batched env can return (see :func:`sim.make_vector_env`).
-OBS_DTYPES = ("float32", "uint8")
+#: Observation encodings the batched env can return (see :func:`sim.make_vector_env`): the
+#: builder's own, by name.
+OBS_DTYPES = tuple(dtype.name for dtype in BUILDER_DTYPES)
 
 
 @dataclass

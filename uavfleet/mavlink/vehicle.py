@@ -45,9 +45,9 @@ _MAV_COMP_ID_AUTOPILOT1 = 1
 POSITION_ONLY_MASK = 0x0FF8
 #: param2 of COMPONENT_ARM_DISARM that forces a disarm in flight (ArduPilot and PX4 agree).
 FORCE_DISARM_MAGIC = 21196.0
-#: Telemetry rates (Hz) the facade asks for once it hears the vehicle.
 #: Landed states of a vehicle that has left the ground (a take-off already under way).
 _CLIMBING = frozenset({LandedState.TAKEOFF, LandedState.IN_AIR})
+#: Telemetry rates (Hz) the facade asks for once it hears the vehicle.
 _STREAM_RATES_HZ: dict[str, float] = {
     "GLOBAL_POSITION_INT": 10.0,
     "SYS_STATUS": 1.0,
