@@ -406,8 +406,10 @@ class Agent:
         )
 
     async def _takeoff(self) -> None:
-        """Take off to this vehicle's layer. A take-off whose ACK was lost is re-sent by the link
-        and then refused ("already flying") while the vehicle climbs: that counts as accepted."""
+        """Take off to this vehicle's layer. The facade already counts a refused resend of its
+        own as accepted once the vehicle climbs; a take-off this agent sends again (after the
+        facade gave up on an answer) can be refused the same way ("already flying") while the
+        vehicle climbs, and that counts as accepted too."""
         cfg, v = self.cfg, self.vehicle
 
         def climbing(t: Any) -> bool:
