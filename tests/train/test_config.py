@@ -99,6 +99,14 @@ def test_bad_values_name_the_key_and_the_value(override, words):
         assert word in str(info.value)
 
 
+def test_imitation_is_refused_for_fleets_its_uint8_samples_cannot_hold():
+    # 22 done UAVs on the base would read 264 in a byte (stored as 8): refused, not corrupted
+    with pytest.raises(ConfigError, match="up to 21 UAVs; env has 23"):
+        from_dict({"env": ["random:20x20:0.0:23"], "imitate_teacher": "greedy"})
+    assert from_dict({"env": ["random:20x20:0.0:21"], "imitate_teacher": "greedy"}).num_agents == 21
+    assert from_dict({"env": ["random:20x20:0.0:23"]}).num_agents == 23  # PPO alone: float32
+
+
 def test_specs_with_different_grids_are_refused():
     with pytest.raises(ConfigError, match="pad=HxW"):
         from_dict({"env": ["random:20x20:0.1:3", "random:12x12:0.1:3"]})

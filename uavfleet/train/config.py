@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, get_type_hints
 
 from uavfleet.core.errors import UavfleetError
+from uavfleet.core.observation import UINT8_MAX_AGENTS
 from uavfleet.core.scenario import ScenarioError, parse_spec
 
 MODES = ("ippo", "shared", "mappo")
@@ -178,6 +179,11 @@ class TrainConfig:
         if len(self.env) > self.num_envs:
             raise ConfigError(f"num_envs = {self.num_envs}: fewer environments than env specs")
         n = agents.pop()
+        if self.imitate_teacher and n > UINT8_MAX_AGENTS:
+            raise ConfigError(
+                f"imitate_teacher = {self.imitate_teacher!r}: DAgger stores observations in the "
+                f"uint8 encoding, which holds up to {UINT8_MAX_AGENTS} UAVs; env has {n}"
+            )
         per_update = self.num_envs * self.num_steps
         _set(self, "env_counts", counts)
         _set(self, "num_agents", n)
