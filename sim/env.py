@@ -14,25 +14,29 @@ from pettingzoo import ParallelEnv
 from sim import render as _render
 from sim.sources import ScenarioLike, ScenarioSource, SimConfigError, resolve_source
 from sim.world import DONE, SimOptions, World, state_channel_names
-from uavfleet.core.grid import NUM_ACTIONS
+from uavfleet.core.grid import NUM_ACTIONS, ActionMask
 from uavfleet.core.observation import NUM_CHANNELS, Phase
 from uavfleet.core.scenario import Scenario
 
 AgentID = str
-_PHASE_NAMES = tuple(p.name.lower() for p in Phase)
+#: ``infos[agent]["phase"]`` is the :class:`Phase` code; its names, by code, are in ``metadata``.
+PHASE_NAMES = tuple(p.name.lower() for p in Phase)
 
 
 class CoverageEnv(ParallelEnv[AgentID, npt.NDArray[np.float32], int]):  # type: ignore[misc]
     """Multi-UAV area coverage on a grid (see docs/simulator.md).
 
-    ``infos[agent]`` always holds ``action_mask`` (``bool [5]``), ``phase``, ``new_cell`` and
-    ``illegal``; when the episode ends it also holds ``metrics`` (a dict of the episode's
-    :class:`~sim.world.EpisodeStats`, the ``owner`` map as an array).
+    ``infos[agent]`` holds numbers and arrays only, so tensor-based MARL libraries can wrap the
+    env: ``action_mask`` (``int8 [5]``, 1 legal), ``phase`` (the :class:`Phase` code, named in
+    ``metadata["phase_names"]``), ``done``, ``new_cell`` and ``illegal``: the same keys on every
+    step, as those libraries need. When the episode ends, :attr:`last_metrics` holds its metrics
+    (a dict of the episode's :class:`~sim.world.EpisodeStats`, the ``owner`` map as an array).
     """
 
     metadata: ClassVar[dict[str, Any]] = {
         "render_modes": ["ansi", "rgb_array"],
         "name": "uavfleet_coverage_v0",
+        "phase_names": PHASE_NAMES,
     }
 
     def __init__(
@@ -111,8 +115,6 @@ class CoverageEnv(ParallelEnv[AgentID, npt.NDArray[np.float32], int]):  # type: 
             metrics = stats.to_dict()
             metrics["owner"] = stats.owner
             self.last_metrics = metrics
-            for agent in self.agents:
-                infos[agent]["metrics"] = metrics
         rewards = dict(zip(self.possible_agents, res.rewards[0].tolist(), strict=True))
         terms = dict.fromkeys(self.agents, term)
         truncs = dict.fromkeys(self.agents, trunc)
@@ -124,9 +126,9 @@ class CoverageEnv(ParallelEnv[AgentID, npt.NDArray[np.float32], int]):  # type: 
         state: npt.NDArray[np.float32] = self.world.state()[0]
         return state
 
-    def action_masks(self) -> npt.NDArray[np.bool_]:
-        """``bool [N, 5]`` for the current observation."""
-        masks: npt.NDArray[np.bool_] = self.world.action_masks()[0]
+    def action_masks(self) -> ActionMask:
+        """``int8 [N, 5]`` (1 legal) for the current observation."""
+        masks: ActionMask = self.world.action_masks()[0]
         return masks
 
     def render(self) -> Any:
@@ -161,7 +163,7 @@ class CoverageEnv(ParallelEnv[AgentID, npt.NDArray[np.float32], int]):  # type: 
         return {
             agent: {
                 "action_mask": mask,
-                "phase": _PHASE_NAMES[phase],
+                "phase": phase,
                 "done": phase == DONE,
                 "new_cell": new,
                 "illegal": bad,

@@ -15,6 +15,7 @@ from gymnasium.utils import seeding
 
 from sim.sources import ScenarioLike, ScenarioSource, SimConfigError, resolve_source
 from sim.world import EpisodeStats, SimOptions, World, state_channel_names
+from uavfleet.core.grid import ActionMask
 from uavfleet.core.observation import NUM_CHANNELS, UINT8_MAX_AGENTS
 from uavfleet.core.observation import OBS_DTYPES as BUILDER_DTYPES
 from uavfleet.core.scenario import Scenario
@@ -116,8 +117,8 @@ class VectorEnv:
             episodes=episodes,
         )
 
-    def action_masks(self) -> npt.NDArray[np.bool_]:
-        """Legal actions for the current observation, ``bool [B, N, 5]``."""
+    def action_masks(self) -> ActionMask:
+        """Legal actions for the current observation, ``int8 [B, N, 5]`` (1 legal)."""
         return self.world.action_masks()
 
     def state(self) -> npt.NDArray[np.float32]:

@@ -33,7 +33,7 @@ from sim import kernels
 from sim.comm import CommConfig
 from sim.rewards import RewardConfig
 from uavfleet.core.fusion import frontier_of
-from uavfleet.core.grid import NUM_ACTIONS
+from uavfleet.core.grid import ACTION_MASK_DTYPE, NUM_ACTIONS, ActionMask
 from uavfleet.core.observation import (
     NUM_CHANNELS,
     PHASE_VALUES,
@@ -275,10 +275,10 @@ class World:
         """Ground-truth coverage ``float32 [B]``."""
         return (1.0 - self.gt_left / self.free_count).astype(np.float32)
 
-    def action_masks(self) -> npt.NDArray[np.bool_]:
-        """``bool [B, N, 5]``: WAIT always; a move unless off grid, onto an obstacle or onto a
-        cell another UAV occupies now (the base cell excepted). DONE agents: WAIT only."""
-        mask = np.empty((self.B, self.N, NUM_ACTIONS), dtype=bool)
+    def action_masks(self) -> ActionMask:
+        """``int8 [B, N, 5]`` (1 legal): WAIT always; a move unless off grid, onto an obstacle or
+        onto a cell another UAV occupies now (the base cell excepted). DONE agents: WAIT only."""
+        mask = np.empty((self.B, self.N, NUM_ACTIONS), dtype=ACTION_MASK_DTYPE)
         kernels.action_masks(self.pos, self.phase, self.nbr, self.base_flat, mask)
         return mask
 

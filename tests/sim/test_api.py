@@ -4,14 +4,64 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import sim
 from uavfleet.core import OBS_CHANNELS
+from uavfleet.core.observation import Phase
+
+SPEC = "random:7x9:0.1:3:steps=60"
 
 
 def test_passes_the_pettingzoo_parallel_api_test():
-    parallel_api_test(sim.make_env("random:7x9:0.1:3:steps=60"), num_cycles=300)
+    parallel_api_test(sim.make_env(SPEC), num_cycles=300)
 
 
 def test_passes_the_pettingzoo_seed_test():
-    parallel_seed_test(lambda: sim.make_env("random:7x9:0.1:3:steps=60", obs_noise=0.05))
+    parallel_seed_test(lambda: sim.make_env(SPEC, obs_noise=0.05))
+
+
+class _BoolMaskEnv(sim.CoverageEnv):
+    """The env as it was before the int8 masks: what the API test must catch."""
+
+    def _infos(self, new_cell, illegal):
+        infos = super()._infos(new_cell, illegal)
+        for info in infos.values():
+            info["action_mask"] = info["action_mask"].astype(bool)
+        return infos
+
+
+def test_the_api_test_samples_with_the_mask_and_refuses_a_bool_one():
+    env = sim.make_env(SPEC)
+    bool_env = _BoolMaskEnv(env.source, env.options)
+    with pytest.raises(AssertionError, match="int8"):
+        parallel_api_test(bool_env, num_cycles=50)
+
+
+def test_actions_sampled_with_the_mask_are_legal_and_the_mask_is_int8_everywhere():
+    # One UAV: with several, two legal moves into the same cell still collide.
+    env = sim.make_env("random:7x9:0.1:1:steps=60")
+    _, infos = env.reset(seed=3)
+    for _ in range(60):
+        masks = {a: infos[a]["action_mask"] for a in env.agents}
+        assert all(m.dtype == np.int8 for m in masks.values())
+        np.testing.assert_array_equal(np.stack(list(masks.values())), env.action_masks())
+        actions = {a: int(env.action_space(a).sample(mask=m)) for a, m in masks.items()}
+        assert all(masks[a][act] == 1 for a, act in actions.items())
+        _, _, term, trunc, infos = env.step(actions)
+        assert not any(infos[a]["illegal"] for a in actions)
+        if any(term.values()) or any(trunc.values()):
+            break
+    venv = sim.make_vector_env(SPEC, num_envs=2)
+    venv.reset(seed=0)
+    assert venv.action_masks().dtype == np.int8
+
+
+def test_infos_hold_numbers_and_arrays_and_name_the_phase_codes():
+    env = sim.make_env(SPEC)
+    _, infos = env.reset(seed=0)
+    names = env.metadata["phase_names"]
+    assert names[Phase.EXPLORING] == "exploring" and len(names) == len(Phase)
+    for info in infos.values():
+        for key, value in info.items():
+            assert isinstance(value, (int, float, bool, np.ndarray, np.generic)), key
+        assert names[info["phase"]] == "exploring"
 
 
 def test_spaces_agents_and_state_on_a_non_square_grid():
@@ -58,7 +108,7 @@ def test_vector_env_contract():
     obs = venv.reset(seed=0)
     assert obs.shape == (5, 3, 7, 6, 8) and obs.dtype == np.float32
     masks = venv.action_masks()
-    assert masks.shape == (5, 3, 5) and masks.dtype == bool and masks[..., 0].all()
+    assert masks.shape == (5, 3, 5) and masks.dtype == np.int8 and masks[..., 0].all()
     state = venv.state()
     assert state.shape == (5, *venv.state_shape) and state.dtype == np.float32
     rng = np.random.default_rng(0)

@@ -37,7 +37,7 @@ def drive(spec, num_envs, steps, seed, **options):
                 by_env[i].coverage if i in by_env else out.coverage[i]
             )
             if i in by_env:
-                want = infos[agents[0]]["metrics"]
+                want = dict(env.last_metrics)
                 got = by_env[i].to_dict()
                 np.testing.assert_array_equal(want.pop("owner"), got.pop("owner"))
                 got.pop("env_index"), want.pop("env_index")

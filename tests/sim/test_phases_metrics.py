@@ -14,7 +14,7 @@ def test_full_coverage_then_auto_return_then_termination(make_scenario):
     env.reset(seed=0)
     for _ in range(3):
         _, _, term, _, infos = env.step({"uav_0": R})
-        assert infos["uav_0"]["phase"] == "exploring" and not term["uav_0"]
+        assert infos["uav_0"]["phase"] == EXPLORING and not term["uav_0"]
     env.step({"uav_0": R})  # last cell: coverage complete -> returning
     assert env.world.phase[0, 0] == RETURNING
     for _ in range(3):
@@ -22,7 +22,7 @@ def test_full_coverage_then_auto_return_then_termination(make_scenario):
     assert env.world.phase[0, 0] == RETURNING
     _, _, term, trunc, infos = env.step({"uav_0": R})
     assert term == {"uav_0": True} and trunc == {"uav_0": False} and env.agents == []
-    m = infos["uav_0"]["metrics"]
+    m = env.last_metrics
     assert m["makespan"] == 4 and m["steps"] == 8 and m["coverage"] == 1.0
     assert m["returned"] == 1 and m["all_returned"] and m["returned_agents"] == [0]
 
@@ -38,7 +38,7 @@ def test_turns_home_when_the_budget_only_covers_the_way_back(make_scenario):
     for _ in range(4):
         _, _, term, trunc, infos = env.step({"uav_0": W})
     assert term["uav_0"] and not trunc["uav_0"]
-    m = infos["uav_0"]["metrics"]
+    m = env.last_metrics
     assert m["makespan"] is None and m["coverage"] == 5 / 8 and m["all_returned"]
 
 
@@ -54,8 +54,8 @@ def test_without_auto_return_the_policy_flies_home_and_budget_truncates(make_sce
     env.step({"uav_0": W})
     _, _, term, trunc, infos = env.step({"uav_0": W})
     assert trunc["uav_0"] and not term["uav_0"]
-    assert infos["uav_0"]["metrics"]["returned"] == 0
-    assert not infos["uav_0"]["metrics"]["all_returned"]
+    assert env.last_metrics["returned"] == 0
+    assert not env.last_metrics["all_returned"]
 
 
 def test_metrics_on_a_tiny_map(make_scenario):
@@ -72,7 +72,7 @@ def test_metrics_on_a_tiny_map(make_scenario):
     for _ in range(5):
         _, _, term, _, infos = env.step({"uav_0": W, "uav_1": W})
         if term["uav_0"]:
-            metrics = infos["uav_0"]["metrics"]
+            metrics = env.last_metrics
             break
     assert metrics is not None
     assert metrics["coverage"] == 1.0 and metrics["makespan"] == 2
@@ -113,4 +113,4 @@ def test_two_uavs_flying_home_into_one_cell_take_turns_instead_of_deadlocking(ma
     assert env.world.positions_rc()[0].tolist() == [[1, 1], [0, 1]]
     _, _, term, _, infos = env.step({"uav_0": W, "uav_1": W})
     assert term == {"uav_0": True, "uav_1": True}
-    assert infos["uav_0"]["metrics"]["all_returned"]
+    assert env.last_metrics["all_returned"]

@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from uavfleet.core import OBS_CHANNELS, PHASE_VALUES, Action, Cell, Phase, distance_from
-from uavfleet.core.grid import action_between, move
+from uavfleet.core.grid import ActionMask, action_between, move
 
 _CH = {name: i for i, name in enumerate(OBS_CHANNELS)}
 OBSTACLE, SELF, TEAMMATES, EXPLORED, STATE = (
@@ -101,9 +101,7 @@ def _inside(cell: Cell, rows: int, cols: int) -> bool:
     return 0 <= cell.row < rows and 0 <= cell.col < cols
 
 
-def downhill_legal(
-    dist: npt.NDArray[np.int32], cell: tuple[int, int], mask: npt.NDArray[np.bool_]
-) -> Action:
+def downhill_legal(dist: npt.NDArray[np.int32], cell: tuple[int, int], mask: ActionMask) -> Action:
     """A legal move that lowers ``dist`` (a field *to* a goal) by one, WAIT if there is none."""
     here = int(dist[cell])
     if here <= 0:
@@ -116,7 +114,7 @@ def downhill_legal(
     return Action.WAIT
 
 
-def home_action(view: AgentView, mask: npt.NDArray[np.bool_]) -> Action:
+def home_action(view: AgentView, mask: ActionMask) -> Action:
     """The step home used when the simulator does not fly agents home itself (``auto_return``
     off): BFS towards the base cell shown in the state channel; WAIT when done or at base."""
     if view.base is None or view.phase is Phase.DONE or view.position == view.base:

@@ -20,6 +20,7 @@ import numpy.typing as npt
 
 from uavfleet.baselines._view import MOVES, first_step, pick_target, read_view
 from uavfleet.core import Action, Cell, Phase, distance_from
+from uavfleet.core.grid import ActionMask
 
 
 class FrontierFallback:
@@ -43,7 +44,7 @@ class FrontierFallback:
         self._last_move = None
 
     def choose(
-        self, obs_i: npt.NDArray[np.float32], mask_i: npt.NDArray[np.bool_], policy_action: int
+        self, obs_i: npt.NDArray[np.float32], mask_i: ActionMask, policy_action: int
     ) -> tuple[int, bool]:
         """``(action, used_fallback)`` for one UAV this step."""
         view = read_view(obs_i)

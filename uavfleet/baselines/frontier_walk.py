@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from uavfleet.baselines._view import MOVES, AgentView, first_step, home_action, read_view
 from uavfleet.core import Action, Cell, Phase, Scenario, distance_from, nearest_cell
-from uavfleet.core.grid import move
+from uavfleet.core.grid import ActionMask, move
 
 
 class FrontierWalk:
@@ -33,13 +33,11 @@ class FrontierWalk:
         self._rng = np.random.default_rng(seed)
         self._last = {}
 
-    def _random_move(self, mask: npt.NDArray[np.bool_]) -> int:
+    def _random_move(self, mask: ActionMask) -> int:
         moves = [int(a) for a in MOVES if mask[a]]
         return int(self._rng.choice(moves)) if moves else int(Action.WAIT)
 
-    def act(
-        self, obs: npt.NDArray[np.float32], masks: npt.NDArray[np.bool_]
-    ) -> npt.NDArray[np.int64]:
+    def act(self, obs: npt.NDArray[np.float32], masks: ActionMask) -> npt.NDArray[np.int64]:
         actions = np.zeros(len(obs), dtype=np.int64)
         for i in range(len(obs)):
             view = read_view(obs[i])
@@ -47,16 +45,14 @@ class FrontierWalk:
             self._last[i] = (view.position, int(actions[i]))
         return actions
 
-    def _choose(
-        self, view: AgentView, mask: npt.NDArray[np.bool_], last: tuple[Cell, int] | None
-    ) -> int:
+    def _choose(self, view: AgentView, mask: ActionMask, last: tuple[Cell, int] | None) -> int:
         if view.phase is not Phase.EXPLORING:
             return int(home_action(view, mask))
         if last is not None and last[1] != Action.WAIT and last[0] == view.position:
             return int(Action.WAIT) if self._rng.random() < 0.5 else self._random_move(mask)
         return self._explore(view, mask)
 
-    def _explore(self, view: AgentView, mask: npt.NDArray[np.bool_]) -> int:
+    def _explore(self, view: AgentView, mask: ActionMask) -> int:
         unexplored = view.unexplored
         fresh = [int(a) for a in MOVES if mask[a] and unexplored[move(view.position, a)]]
         if fresh:

@@ -34,7 +34,7 @@ from uavfleet.baselines._view import (
     unexplored_neighbour_counts,
 )
 from uavfleet.core import Action, Cell, Phase, Scenario, distance_field, distance_from
-from uavfleet.core.grid import move
+from uavfleet.core.grid import ActionMask, move
 
 
 class GreedyFrontier:
@@ -54,9 +54,7 @@ class GreedyFrontier:
         self._rng = np.random.default_rng(seed)
         self._trail = {}
 
-    def act(
-        self, obs: npt.NDArray[np.float32], masks: npt.NDArray[np.bool_]
-    ) -> npt.NDArray[np.int64]:
+    def act(self, obs: npt.NDArray[np.float32], masks: ActionMask) -> npt.NDArray[np.int64]:
         n = len(obs)
         # One batched BFS from every agent's own cell over its own map, flying around the
         # teammates it sees (so two UAVs do not keep bumping into each other); the plain map
@@ -109,7 +107,7 @@ class GreedyFrontier:
         agent: int,
         obs_i: npt.NDArray[np.float32],
         position: Cell,
-        mask: npt.NDArray[np.bool_],
+        mask: ActionMask,
         next_cells: set[Cell],
     ) -> Action:
         """Route to the claimed target with teammates (and cells they committed to) treated as

@@ -50,7 +50,7 @@ from uavfleet.core import (
     distance_field,
     distance_from,
 )
-from uavfleet.core.grid import move
+from uavfleet.core.grid import ActionMask, move
 
 
 def assign_regions(
@@ -398,9 +398,7 @@ class PartitionPlanner:
         self._blocked = [0] * scenario.num_agents
         self._cells = [np.array(p, dtype=np.int64).reshape(-1, 2) for p in self.plan.paths]
 
-    def act(
-        self, obs: npt.NDArray[np.float32], masks: npt.NDArray[np.bool_]
-    ) -> npt.NDArray[np.int64]:
+    def act(self, obs: npt.NDArray[np.float32], masks: ActionMask) -> npt.NDArray[np.int64]:
         if self.plan is None:
             raise RuntimeError("PartitionPlanner.act called before reset")
         n = len(obs)
@@ -434,7 +432,7 @@ class PartitionPlanner:
         position: Cell,
         obstacles: npt.NDArray[np.bool_],
         unexplored: npt.NDArray[np.bool_],
-        mask: npt.NDArray[np.bool_],
+        mask: ActionMask,
     ) -> Action | None:
         """The next move along the agent's own plan; ``None`` once the plan is flown."""
         assert self.plan is not None
@@ -467,7 +465,7 @@ class PartitionPlanner:
         agent: int,
         obs_i: npt.NDArray[np.float32],
         unexplored: npt.NDArray[np.bool_],
-        mask: npt.NDArray[np.bool_],
+        mask: ActionMask,
         helped: npt.NDArray[np.float64],
         taken: set[Cell],
     ) -> Action:

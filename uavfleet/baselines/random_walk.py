@@ -7,6 +7,7 @@ import numpy.typing as npt
 
 from uavfleet.baselines._view import home_action, read_view
 from uavfleet.core import Phase, Scenario
+from uavfleet.core.grid import ActionMask
 
 
 class RandomWalk:
@@ -20,9 +21,7 @@ class RandomWalk:
     def reset(self, scenario: Scenario, seed: int) -> None:
         self._rng = np.random.default_rng(seed)
 
-    def act(
-        self, obs: npt.NDArray[np.float32], masks: npt.NDArray[np.bool_]
-    ) -> npt.NDArray[np.int64]:
+    def act(self, obs: npt.NDArray[np.float32], masks: ActionMask) -> npt.NDArray[np.int64]:
         actions = np.zeros(len(obs), dtype=np.int64)
         for i in range(len(obs)):
             view = read_view(obs[i])

@@ -23,6 +23,12 @@ class Action(IntEnum):
 
 NUM_ACTIONS = len(Action)
 
+#: Action masks are ``int8`` with 1 where the action is legal: the Gymnasium convention
+#: (``Discrete.sample(mask=...)`` asserts ``np.int8``), the same in the ParallelEnv's infos, the
+#: vector env and the onboard decider. Test a mask entry for truth, never invert it with ``~``.
+ACTION_MASK_DTYPE = np.int8
+ActionMask = npt.NDArray[np.int8]
+
 #: Action table as recorded in model cards: index -> name.
 ACTION_NAMES: tuple[str, ...] = tuple(a.name for a in Action)
 
@@ -58,12 +64,10 @@ def in_bounds(shape: tuple[int, int], cell: tuple[int, int]) -> bool:
     return 0 <= cell[0] < shape[0] and 0 <= cell[1] < shape[1]
 
 
-def static_action_mask(
-    obstacles: npt.NDArray[np.bool_], cell: tuple[int, int]
-) -> npt.NDArray[np.bool_]:
-    """Legal actions ``bool [5]`` at ``cell`` given only the map: WAIT always, no move off the
-    grid or into an obstacle."""
-    mask = np.ones(NUM_ACTIONS, dtype=bool)
+def static_action_mask(obstacles: npt.NDArray[np.bool_], cell: tuple[int, int]) -> ActionMask:
+    """Legal actions ``int8 [5]`` (1 legal) at ``cell`` given only the map: WAIT always, no move
+    off the grid or into an obstacle."""
+    mask = np.ones(NUM_ACTIONS, dtype=ACTION_MASK_DTYPE)
     for action in (Action.UP, Action.DOWN, Action.LEFT, Action.RIGHT):
         nxt = move(cell, action)
         mask[action] = in_bounds(obstacles.shape, nxt) and not obstacles[nxt]

@@ -10,6 +10,8 @@ import numpy.typing as npt
 
 from uavfleet.core.scenario import Scenario
 
+from .grid import ActionMask
+
 
 @runtime_checkable
 class Policy(Protocol):
@@ -27,8 +29,6 @@ class Policy(Protocol):
     def reset(self, scenario: Scenario, seed: int) -> None:
         """Start a new episode on ``scenario``; ``seed`` drives any randomness."""
 
-    def act(
-        self, obs: npt.NDArray[np.float32], masks: npt.NDArray[np.bool_]
-    ) -> npt.NDArray[np.int64]:
+    def act(self, obs: npt.NDArray[np.float32], masks: ActionMask) -> npt.NDArray[np.int64]:
         """Actions for all agents this step."""
         ...

@@ -24,7 +24,7 @@ import numpy.typing as npt
 from uavfleet.baselines import make_baseline
 from uavfleet.baselines.fallback import FrontierFallback
 from uavfleet.core import Cell, Policy, Scenario, UavfleetError
-from uavfleet.core.grid import move
+from uavfleet.core.grid import ActionMask, move
 
 log = logging.getLogger(__name__)
 
@@ -140,9 +140,7 @@ class FallbackPolicy:
         self.fallback_decisions = 0
         self.decisions = 0
 
-    def act(
-        self, obs: npt.NDArray[np.float32], masks: npt.NDArray[np.bool_]
-    ) -> npt.NDArray[np.int64]:
+    def act(self, obs: npt.NDArray[np.float32], masks: ActionMask) -> npt.NDArray[np.int64]:
         actions = np.asarray(self.inner.act(obs, masks), dtype=np.int64).copy()
         width = obs.shape[-1]
         chosen: set[Cell] = set()

@@ -28,6 +28,7 @@ from uavfleet.core import (
     observe,
     static_action_mask,
 )
+from uavfleet.core.grid import ActionMask
 from uavfleet.onboard.area_grid import AgentGrid
 
 
@@ -37,7 +38,7 @@ class Fallback(Protocol):
     def reset(self) -> None: ...
 
     def choose(
-        self, obs: npt.NDArray[np.float32], mask: npt.NDArray[np.bool_], policy_action: int
+        self, obs: npt.NDArray[np.float32], mask: ActionMask, policy_action: int
     ) -> tuple[int, bool]: ...
 
 
@@ -117,11 +118,9 @@ class Decider:
         positions = np.array([own, *teammates], dtype=np.int64).reshape(-1, 2)
         return observe(self.grid.obstacles, padded, positions, 0, phase, self.grid.base)
 
-    def mask(
-        self, own: tuple[int, int], blocked: set[Cell] | frozenset[Cell]
-    ) -> npt.NDArray[np.bool_]:
-        """Legal actions ``bool [5]``: the static mask, minus moves into cells that teammates hold
-        or have claimed. The base is shared ground, never blocked."""
+    def mask(self, own: tuple[int, int], blocked: set[Cell] | frozenset[Cell]) -> ActionMask:
+        """Legal actions ``int8 [5]`` (1 legal): the static mask, minus moves into cells that
+        teammates hold or have claimed. The base is shared ground, never blocked."""
         mask = static_action_mask(self.grid.obstacles, own)
         for action in (Action.UP, Action.DOWN, Action.LEFT, Action.RIGHT):
             nxt = move(own, action)
@@ -160,7 +159,7 @@ class Decider:
                 action, used = int(Action.WAIT), True
         return Decision(int(action), move(own, action), wanted, used, illegal, tuple(mask.tolist()))
 
-    def _toward_base(self, own: Cell, mask: npt.NDArray[np.bool_]) -> Action:
+    def _toward_base(self, own: Cell, mask: ActionMask) -> Action:
         here = int(self._home[own])
         if here <= 0:
             return Action.WAIT

@@ -24,7 +24,7 @@ import numpy.typing as npt
 import torch
 
 from uavfleet.core.errors import UavfleetError
-from uavfleet.core.grid import ACTION_DELTAS, ACTION_NAMES, NUM_ACTIONS
+from uavfleet.core.grid import ACTION_DELTAS, ACTION_NAMES, NUM_ACTIONS, ActionMask
 from uavfleet.core.observation import OBS_CHANNELS, OBS_SPEC_VERSION
 from uavfleet.core.scenario import Scenario
 
@@ -281,7 +281,7 @@ class PolicyRuntime:
     def act(
         self,
         obs: npt.NDArray[np.float32],
-        masks: npt.NDArray[np.bool_],
+        masks: ActionMask,
         greedy: bool | None = None,
         claims: bool = True,
     ) -> npt.NDArray[np.int64]:

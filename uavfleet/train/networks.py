@@ -109,8 +109,8 @@ def make_value_head(size: int, out: int = 1) -> nn.Linear:
 
 
 def masked_logits(logits: torch.Tensor, masks: torch.Tensor) -> torch.Tensor:
-    """Illegal actions (``masks`` False) get :data:`MASKED_LOGIT`."""
-    return logits.masked_fill(~masks, MASKED_LOGIT)
+    """Illegal actions (``masks`` 0 or False; bool or the envs' int8) get :data:`MASKED_LOGIT`."""
+    return logits.masked_fill(masks.logical_not(), MASKED_LOGIT)
 
 
 def count_parameters(module: nn.Module) -> int:
