@@ -20,7 +20,7 @@ def test_full_coverage_then_auto_return_then_termination(make_scenario):
     for _ in range(3):
         env.step({"uav_0": R})  # ignored: the autopilot flies home
     assert env.world.phase[0, 0] == RETURNING
-    _, _, term, trunc, infos = env.step({"uav_0": R})
+    _, _, term, trunc, _ = env.step({"uav_0": R})
     assert term == {"uav_0": True} and trunc == {"uav_0": False} and env.agents == []
     m = env.last_metrics
     assert m["makespan"] == 4 and m["steps"] == 8 and m["coverage"] == 1.0
@@ -36,7 +36,7 @@ def test_turns_home_when_the_budget_only_covers_the_way_back(make_scenario):
         env.step({"uav_0": R})
         assert env.world.phase[0, 0] == (RETURNING if k == 4 else EXPLORING), k
     for _ in range(4):
-        _, _, term, trunc, infos = env.step({"uav_0": W})
+        _, _, term, trunc, _ = env.step({"uav_0": W})
     assert term["uav_0"] and not trunc["uav_0"]
     m = env.last_metrics
     assert m["makespan"] is None and m["coverage"] == 5 / 8 and m["all_returned"]
@@ -52,7 +52,7 @@ def test_without_auto_return_the_policy_flies_home_and_budget_truncates(make_sce
     assert env.world.positions_rc()[0].tolist() == [[0, 2]]
     env.step({"uav_0": L})
     env.step({"uav_0": W})
-    _, _, term, trunc, infos = env.step({"uav_0": W})
+    _, _, term, trunc, _ = env.step({"uav_0": W})
     assert trunc["uav_0"] and not term["uav_0"]
     assert env.last_metrics["returned"] == 0
     assert not env.last_metrics["all_returned"]
@@ -70,7 +70,7 @@ def test_metrics_on_a_tiny_map(make_scenario):
     assert env.world.makespan[0] == 2
     metrics = None
     for _ in range(5):
-        _, _, term, _, infos = env.step({"uav_0": W, "uav_1": W})
+        _, _, term, _, _ = env.step({"uav_0": W, "uav_1": W})
         if term["uav_0"]:
             metrics = env.last_metrics
             break
@@ -111,6 +111,6 @@ def test_two_uavs_flying_home_into_one_cell_take_turns_instead_of_deadlocking(ma
     for _ in range(2):  # uav_0 lands on the base; uav_1 follows into the cell it left
         env.step({"uav_0": W, "uav_1": W})
     assert env.world.positions_rc()[0].tolist() == [[1, 1], [0, 1]]
-    _, _, term, _, infos = env.step({"uav_0": W, "uav_1": W})
+    _, _, term, _, _ = env.step({"uav_0": W, "uav_1": W})
     assert term == {"uav_0": True, "uav_1": True}
     assert env.last_metrics["all_returned"]
