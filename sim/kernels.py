@@ -86,8 +86,26 @@ def action_masks(pos, phase, nbr, base_flat, out):  # type: ignore[no-untyped-de
 
 
 @njit(cache=True, nogil=True)
-def _deliver(b, r, s, c, cnt, explored, visits, lfusion, left):  # type: ignore[no-untyped-def]
-    """Merge sender ``s``'s one-cell delta (cell ``c``, counter ``cnt``) into copy ``r``."""
+def merge_snapshot(b, d, src_explored, src_visits, explored, visits, lfusion, left):  # type: ignore[no-untyped-def]
+    """Merge a sender's whole map (``src_explored [HW]``, ``src_visits [N, HW]``) into copy ``d``
+    of env ``b``: :meth:`uavfleet.core.fusion.FusionMap.merge` (OR / element-wise max), keeping
+    ``lfusion`` and ``left`` in step. Tested against it (tests/sim/test_kernel_merge.py)."""
+    for c in range(src_explored.shape[0]):
+        if src_explored[c] and not explored[b, d, c]:
+            explored[b, d, c] = True
+            left[b, d] -= 1
+        for k in range(src_visits.shape[0]):
+            v = np.int64(src_visits[k, c])
+            cur = np.int64(visits[b, d, k, c])
+            if cur < v:
+                lfusion[b, d, c] += v - cur
+                visits[b, d, k, c] = v
+
+
+@njit(cache=True, nogil=True)
+def deliver(b, r, s, c, cnt, explored, visits, lfusion, left):  # type: ignore[no-untyped-def]
+    """Merge sender ``s``'s one-cell delta (cell ``c``, counter ``cnt``) into copy ``r``: the
+    same merge as :func:`merge_snapshot` restricted to one cell and one counter."""
     if not explored[b, r, c]:
         explored[b, r, c] = True
         left[b, r] -= 1
@@ -269,7 +287,7 @@ def step(  # type: ignore[no-untyped-def]
                         queue_count[b, slot, s, d] = cnt
                         c, cnt = due, due_cnt
                     if c >= 0:
-                        _deliver(b, d, s, c, cnt, explored, visits, lfusion, left)
+                        deliver(b, d, s, c, cnt, explored, visits, lfusion, left)
             any_snap = False
             for s in range(n_agents):
                 for d in range(n_agents):
@@ -279,18 +297,10 @@ def step(  # type: ignore[no-untyped-def]
                 visits0 = visits[b].copy()
                 for s in range(n_agents):
                     for d in range(n_agents):
-                        if s == d or not snap_keep[b, s, d]:
-                            continue
-                        for c in range(hw):
-                            if explored0[s, c] and not explored[b, d, c]:
-                                explored[b, d, c] = True
-                                left[b, d] -= 1
-                            for k in range(n_agents):
-                                v = np.int64(visits0[s, k, c])
-                                cur = np.int64(visits[b, d, k, c])
-                                if cur < v:
-                                    lfusion[b, d, c] += v - cur
-                                    visits[b, d, k, c] = v
+                        if s != d and snap_keep[b, s, d]:
+                            merge_snapshot(
+                                b, d, explored0[s], visits0[s], explored, visits, lfusion, left
+                            )
         # 6. rewards, completion, phases, end of episode
         for i in range(n_agents):
             if illegal_out[b, i] and by_policy[i]:
