@@ -21,8 +21,13 @@ THREAD_GRACE_S = 2.0
 
 def _foreign(thread: threading.Thread) -> bool:
     """Threads the test does not own: native threads that called into Python (Zenoh's callback
-    threads appear as dummies) and the loop's default executor, which the runner shuts down."""
-    return isinstance(thread, threading._DummyThread) or thread.name.startswith("asyncio_")
+    threads appear as dummies), the loop's default executor, which the runner shuts down, and
+    tqdm's process-wide monitor, started once by the first progress bar."""
+    return (
+        isinstance(thread, threading._DummyThread)
+        or thread.name.startswith("asyncio_")
+        or thread.name == "tqdm_monitor"
+    )
 
 
 def leaked_threads(before: set[threading.Thread], grace_s: float) -> list[threading.Thread]:
