@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-all demo fmt lint type check clean
+.PHONY: install test test-fast demo fmt lint type check clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -29,11 +29,13 @@ fmt: $(STAMP)
 type: $(STAMP)
 	$(BIN)/mypy uavfleet/core
 
+# Everything that can run here, slow tests included (what CI runs); sitl tests skip without SITL.
 test: $(STAMP) lint
-	$(BIN)/python -m pytest -q -m "not slow and not sitl"
+	$(BIN)/python -m pytest -q
 
-test-all: $(STAMP) lint
-	$(BIN)/python -m pytest -q -m "not sitl"
+# The quick loop for a developer: the same suite without the tests marked slow.
+test-fast: $(STAMP) lint
+	$(BIN)/python -m pytest -q -m "not slow"
 
 demo: $(STAMP)
 	$(BIN)/uavfleet demo

@@ -12,11 +12,15 @@ from concurrent.futures import ThreadPoolExecutor
 from functools import cache
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 FLIGHT_PACKAGES = ("uavfleet/geo", "uavfleet/mavlink", "uavfleet/fusion", "uavfleet/onboard")
 #: Inside flight code only the policy runtime imports torch (DESIGN.md).
 TORCH_IN_FLIGHT = {"uavfleet.onboard.runtime"}
 TRAINING_STACK = ("uavfleet.train", "uavfleet.baselines", "uavfleet.evaluate", "uavfleet.demo")
+pytestmark = pytest.mark.slow  # a fresh interpreter per module
+
 GRID_WORLD = {"sim.world", "sim.env", "sim.vector", "sim.kernels", "sim.rewards", "sim.comm"}
 
 

@@ -170,6 +170,7 @@ def test_killed_peer_restarts_and_catches_up(procs, tmp_path):
     assert int(FusionMap.decode((tmp_path / "v1.ufm").read_bytes()).visits[1, 5, 8]) == 1
 
 
+@pytest.mark.slow
 def test_partition_of_ten_seconds_heals(procs, tmp_path):
     """A - R - C, R a router daemon: R is killed (SIGKILL), A and C go on visiting for 10 s
     without a path between them, R restarts on the same port (from its store) and both copies

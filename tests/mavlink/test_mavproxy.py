@@ -19,13 +19,8 @@ from tests.mavlink.helpers import fly_up, free_udp_port, offset
 from uavfleet.mavlink import Vehicle, ground_distance_m
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
-pytestmark = [
-    pytest.mark.timeout(90),
-    pytest.mark.skipif(
-        not MAVPROXY.exists(),
-        reason="MAVProxy not installed: pip install --no-deps MAVProxy pyserial",
-    ),
-]
+# MAVProxy comes with the set-up (make install): a missing one fails here rather than skipping.
+pytestmark = [pytest.mark.timeout(90), pytest.mark.slow]
 
 
 class MavProxy:

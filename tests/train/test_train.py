@@ -22,6 +22,7 @@ def _finite(row: dict, *keys: str) -> bool:
     return all(math.isfinite(row[k]) for k in keys)
 
 
+@pytest.mark.slow
 def test_a_few_updates_raise_coverage_on_a_tiny_map(tmp_path):
     cfg = from_dict(
         {
