@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from sim.mock_kinematics import BatteryModel, PointMass
+from sim.mock_vehicle.kinematics import BatteryModel, PointMass
 from sim.mock_vehicle import MockVehicle, MockVehicleConfig, MockVehicleError
 from tests.mavlink.helpers import fly_up, gcs_and_mock, offset, vehicle_and_mock
 from uavfleet.mavlink.link import MavlinkLink

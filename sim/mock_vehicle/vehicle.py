@@ -33,7 +33,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from sim.mock_kinematics import GRAVITY_M_S2, MAX_STEP_S, BatteryModel, PointMass
+from sim.mock_vehicle.kinematics import GRAVITY_M_S2, MAX_STEP_S, BatteryModel, PointMass
 from uavfleet.core.errors import UavfleetError
 from uavfleet.mavlink.endpoint import Endpoint
 from uavfleet.mavlink.errors import MavlinkError

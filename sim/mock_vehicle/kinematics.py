@@ -4,7 +4,7 @@ Deliberately simple and stable: the controller commands a velocity toward the ta
 the cruise speed (horizontal) or climb/descent rate (vertical), by ``sqrt(2 * 0.8 a * d)`` so it
 brakes in time, and by ``d / dt`` so one step never overshoots; the velocity then changes by at most
 ``accel * dt``. Within a centimetre and nearly at rest the point snaps onto its target.
-No pymavlink, no I/O: :mod:`sim.mock_vehicle` drives it.
+No pymavlink, no I/O: :mod:`sim.mock_vehicle.vehicle` drives it.
 """
 
 from __future__ import annotations

@@ -1,0 +1,27 @@
+"""The mock ArduCopter: an asyncio MAVLink 2 endpoint that flies a simulated quadrotor.
+
+A product component (``uavfleet mock-vehicle``), not a test double. This half of ``sim`` does not
+import the grid-world half (and vice versa); it uses only ``uavfleet.mavlink`` and numpy.
+"""
+
+from sim.mock_vehicle.vehicle import (
+    DEFAULT_HOME,
+    DEFAULT_RATES_HZ,
+    Faults,
+    MockState,
+    MockVehicle,
+    MockVehicleConfig,
+    MockVehicleError,
+    run_fleet,
+)
+
+__all__ = [
+    "DEFAULT_HOME",
+    "DEFAULT_RATES_HZ",
+    "Faults",
+    "MockState",
+    "MockVehicle",
+    "MockVehicleConfig",
+    "MockVehicleError",
+    "run_fleet",
+]
