@@ -4,16 +4,10 @@ A product component (``uavfleet mock-vehicle``), not a test double. This half of
 import the grid-world half (and vice versa); it uses only ``uavfleet.mavlink`` and numpy.
 """
 
-from sim.mock_vehicle.vehicle import (
-    DEFAULT_HOME,
-    DEFAULT_RATES_HZ,
-    Faults,
-    MockState,
-    MockVehicle,
-    MockVehicleConfig,
-    MockVehicleError,
-    run_fleet,
-)
+from sim.mock_vehicle.config import DEFAULT_HOME, DEFAULT_RATES_HZ, MockState, MockVehicleConfig
+from sim.mock_vehicle.errors import MockVehicleError
+from sim.mock_vehicle.faults import Faults
+from sim.mock_vehicle.vehicle import MockVehicle, run_fleet
 
 __all__ = [
     "DEFAULT_HOME",

@@ -28,15 +28,14 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 
+from sim.mock_vehicle.config import DEFAULT_RATES_HZ, MockState, MockVehicleConfig
+from sim.mock_vehicle.errors import MockVehicleError
+from sim.mock_vehicle.faults import FaultyLink
 from sim.mock_vehicle.kinematics import GRAVITY_M_S2, MAX_STEP_S, BatteryModel, PointMass
-from uavfleet.core.errors import UavfleetError
-from uavfleet.mavlink.endpoint import Endpoint
-from uavfleet.mavlink.errors import MavlinkError
 from uavfleet.mavlink.link import MavlinkLink, Message, dialect
 from uavfleet.mavlink.local_frame import LocalFrame
 from uavfleet.mavlink.modes import ARDUCOPTER_MODES, ARDUCOPTER_NAMES
@@ -51,11 +50,8 @@ RESULT_DENIED: int = M.MAV_RESULT_DENIED
 RESULT_FAILED: int = M.MAV_RESULT_FAILED
 RESULT_UNSUPPORTED: int = M.MAV_RESULT_UNSUPPORTED
 
-#: ArduPilot's SITL home at Canberra Model Aircraft Club, the default everyone recognizes.
-DEFAULT_HOME = (-35.363261, 149.165230, 584.0)
 AUTOPILOT_COMPONENT = 1
 _FORCE_DISARM = 21196
-_MAX_PENDING_DELAYED = 10_000
 _MIN_WAKE_S = 0.001
 _MAX_WAKE_S = 0.05
 
@@ -68,18 +64,6 @@ _SUPPORTED_MODES = {
 _GPS_MODES = {ARDUCOPTER_MODES[n] for n in ("GUIDED", "LOITER", "RTL", "POSHOLD", "BRAKE")}
 _ARMABLE_MODES = _SUPPORTED_MODES - {RTL, LAND}
 
-#: Default stream rates in simulated Hz (ArduPilot-like SRn defaults for a companion link).
-DEFAULT_RATES_HZ: dict[str, float] = {
-    "HEARTBEAT": 1.0,
-    "GLOBAL_POSITION_INT": 10.0,
-    "ATTITUDE": 10.0,
-    "VFR_HUD": 10.0,
-    "SYS_STATUS": 1.0,
-    "GPS_RAW_INT": 2.0,
-    "BATTERY_STATUS": 1.0,
-    "EXTENDED_SYS_STATE": 1.0,
-    "HOME_POSITION": 0.2,
-}
 _SENSORS = (
     M.MAV_SYS_STATUS_SENSOR_3D_GYRO
     | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -101,151 +85,6 @@ _CAPABILITIES = (
 )
 #: ArduCopter 4.5.0 official (major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE).
 _FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255
-
-
-class MockVehicleError(UavfleetError):
-    """A bad mock-vehicle option (the CLI prints it and exits 2)."""
-
-
-@dataclass(frozen=True, slots=True)
-class Faults:
-    """Fault injection. Times are simulated seconds since the vehicle started."""
-
-    loss_in: float = 0.0
-    """Probability that a message TO the vehicle is dropped."""
-    loss_out: float = 0.0
-    """Probability that a message FROM the vehicle is dropped."""
-    latency_ms: float = 0.0
-    """Added one-way delay (wall-clock milliseconds), applied in both directions."""
-    outages: tuple[tuple[float, float], ...] = ()
-    """(start_s, duration_s) windows in which the link is silent both ways."""
-    gps_loss: tuple[float, float | None] | None = None
-    """(start_s, duration_s or None for good): no fix; airborne, it lands (EKF failsafe)."""
-    battery_failsafe_at: float | None = None
-    """Trigger the low-battery failsafe (RTL) at this time, whatever the charge."""
-    crash_at: float | None = None
-    """From this time on the vehicle neither sends nor answers anything."""
-
-    def __post_init__(self) -> None:
-        for name in ("loss_in", "loss_out"):
-            p = getattr(self, name)
-            if not 0.0 <= p <= 1.0:
-                raise MockVehicleError(f"{name} must be a probability in [0, 1], got {p}")
-        if self.latency_ms < 0:
-            raise MockVehicleError(f"latency_ms must be >= 0, got {self.latency_ms}")
-        for start, duration in self.outages:
-            if start < 0 or duration <= 0:
-                raise MockVehicleError(f"outage {start}:{duration}: need start >= 0, duration > 0")
-        if self.gps_loss is not None:
-            gps_start, gps_duration = self.gps_loss
-            if gps_start < 0 or (gps_duration is not None and gps_duration <= 0):
-                raise MockVehicleError(
-                    f"gps loss {gps_start}:{gps_duration}: need start >= 0, duration > 0"
-                )
-        for name in ("battery_failsafe_at", "crash_at"):
-            value = getattr(self, name)
-            if value is not None and value < 0:
-                raise MockVehicleError(f"{name} must be >= 0, got {value}")
-
-    def in_outage(self, t_s: float) -> bool:
-        return any(start <= t_s < start + duration for start, duration in self.outages)
-
-    def gps_lost(self, t_s: float) -> bool:
-        if self.gps_loss is None:
-            return False
-        start, duration = self.gps_loss
-        return t_s >= start and (duration is None or t_s < start + duration)
-
-
-@dataclass(frozen=True, slots=True)
-class MockVehicleConfig:
-    """One mock vehicle. Exactly one of ``out`` (send to a ground station) or ``listen``."""
-
-    sysid: int = 1
-    home: tuple[float, float, float] = DEFAULT_HOME
-    """Home latitude, longitude (degrees) and altitude above mean sea level (m)."""
-    out: str | None = None
-    """Where to send, e.g. ``udpout:127.0.0.1:14550`` (or ``tcp:HOST:PORT``)."""
-    listen: str | None = None
-    """Where to listen instead, e.g. ``udpin:127.0.0.1:14551`` or ``tcpin:127.0.0.1:5760``."""
-    time_scale: float = 1.0
-    """Simulated seconds per wall second."""
-    cruise_speed_m_s: float = 5.0
-    accel_m_s2: float = 3.0
-    climb_rate_m_s: float = 2.5
-    descent_rate_m_s: float = 1.5
-    land_speed_m_s: float = 1.0
-    rtl_alt_m: float = 15.0
-    battery_start_pct: float = 100.0
-    battery_drain_pct_per_s: float = 0.05
-    """Drain while armed, percent per simulated second."""
-    battery_drain_pct_per_m: float = 0.005
-    """Drain per metre flown, percent."""
-    battery_failsafe_pct: float = 20.0
-    """Below this charge the vehicle switches to RTL (ArduCopter BATT_FS_LOW_ACT=2)."""
-    rates_hz: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_RATES_HZ))
-    """Stream rates (simulated Hz) by message name; SET_MESSAGE_INTERVAL changes them live."""
-    signing_key: bytes | None = None
-    """MAVLink 2 signing: sign everything, ignore unsigned input."""
-    faults: Faults = field(default_factory=Faults)
-    seed: int | None = None
-    """Seeds the packet-loss draws."""
-
-    def __post_init__(self) -> None:
-        if (self.out is None) == (self.listen is None):
-            raise MockVehicleError(
-                "give exactly one of out (udpout:/tcp:) or listen (udpin:/tcpin:)"
-            )
-        try:
-            Endpoint.parse(self.out if self.out is not None else str(self.listen))
-        except MavlinkError as exc:
-            raise MockVehicleError(str(exc)) from None
-        if not 1 <= self.sysid <= 254:
-            raise MockVehicleError(f"sysid must be in 1..254, got {self.sysid}")
-        lat, lon, _alt = self.home
-        if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
-            raise MockVehicleError(f"home {lat},{lon} is not a valid latitude,longitude")
-        if not self.time_scale > 0:
-            raise MockVehicleError(f"time_scale must be > 0, got {self.time_scale}")
-        for name in (
-            "cruise_speed_m_s",
-            "accel_m_s2",
-            "climb_rate_m_s",
-            "descent_rate_m_s",
-            "land_speed_m_s",
-            "rtl_alt_m",
-        ):
-            if not getattr(self, name) > 0:
-                raise MockVehicleError(f"{name} must be > 0, got {getattr(self, name)}")
-        if not 0 < self.battery_start_pct <= 100:
-            raise MockVehicleError(
-                f"battery_start_pct must be in (0, 100], got {self.battery_start_pct}"
-            )
-        unknown = set(self.rates_hz) - set(DEFAULT_RATES_HZ)
-        if unknown:
-            raise MockVehicleError(f"unknown stream(s) in rates_hz: {', '.join(sorted(unknown))}")
-
-    @property
-    def endpoint(self) -> Endpoint:
-        return Endpoint.parse(self.out if self.out is not None else str(self.listen))
-
-
-@dataclass(frozen=True, slots=True)
-class MockState:
-    """The mock's ground truth (for tests and logs), not what the link reports."""
-
-    sim_time_s: float
-    mode: str
-    armed: bool
-    lat_deg: float
-    lon_deg: float
-    alt_rel_m: float
-    speed_m_s: float
-    battery_pct: float
-    landed: bool
-    gps_ok: bool
-    failsafe: bool
-    crashed: bool
 
 
 class _SimClock:
@@ -295,7 +134,7 @@ class MockVehicle:
         self._link: MavlinkLink | None = None
         self._task: asyncio.Task[None] | None = None
         self._stop = asyncio.Event()
-        self._pending: set[asyncio.TimerHandle] = set()
+        self._io: FaultyLink | None = None
 
     # ------------------------------------------------------------------------ lifecycle
     async def start(self) -> None:
@@ -308,6 +147,14 @@ class MockVehicle:
             source_system=cfg.sysid,
             source_component=AUTOPILOT_COMPONENT,
             signing_key=cfg.signing_key,
+        )
+        self._io = FaultyLink(
+            self._link,
+            cfg.faults,
+            self.rng,
+            self.counters,
+            blocked=self._blocked,
+            stopped=self._stop.is_set,
         )
         self._link.add_handler(self._on_link_message)
         self._clock = _SimClock(cfg.time_scale)
@@ -331,9 +178,8 @@ class MockVehicle:
                     except Exception:  # a bug in the loop: report it, still release the socket
                         log.exception("mock vehicle %s loop failed", self.config.sysid)
         finally:
-            for handle in self._pending:
-                handle.cancel()
-            self._pending.clear()
+            if self._io is not None:
+                self._io.cancel_pending()
             if self._link is not None:
                 await self._link.close()
 
@@ -527,46 +373,14 @@ class MockVehicle:
         return self._crashed or self.config.faults.in_outage(self._clock.now())
 
     def _on_link_message(self, msg: Message) -> None:
-        faults = self.config.faults
-        if self._blocked():
-            self.counters["dropped_in"] += 1
-            return
-        if faults.loss_in > 0 and self.rng.random() < faults.loss_in:
-            self.counters["dropped_in"] += 1
-            return
-        if faults.latency_ms > 0:
-            self._later(faults.latency_ms / 1000.0, self._handle, msg)
-        else:
-            self._handle(msg)
+        if self._io is not None:
+            self._io.receive(msg, self._handle)
 
     def _emit(self, msg: Message) -> None:
-        faults = self.config.faults
-        if self._link is None or self._blocked():
+        if self._io is None:
             self.counters["dropped_out"] += 1
             return
-        if faults.loss_out > 0 and self.rng.random() < faults.loss_out:
-            self.counters["dropped_out"] += 1
-            return
-        if faults.latency_ms > 0:
-            # Pack now so the frame carries the sequence number of its sending time.
-            data = self._link.encode(msg)
-            self._later(faults.latency_ms / 1000.0, self._link.send_bytes, data)
-        else:
-            self._link.send(msg)
-
-    def _later(self, delay_s: float, fn: Callable[[Any], Any], arg: Any) -> None:
-        if len(self._pending) >= _MAX_PENDING_DELAYED:
-            self.counters["dropped_out"] += 1
-            return
-        handle: asyncio.TimerHandle
-
-        def fire() -> None:
-            self._pending.discard(handle)
-            if not self._stop.is_set():
-                fn(arg)
-
-        handle = asyncio.get_running_loop().call_later(delay_s, fire)
-        self._pending.add(handle)
+        self._io.send(msg)
 
     # ------------------------------------------------------------------------ streams
     def _set_default_intervals(self) -> None:
