@@ -33,36 +33,28 @@ from typing import Any, ClassVar
 import numpy as np
 
 from sim.mock_vehicle.config import DEFAULT_RATES_HZ, MockState, MockVehicleConfig
+from sim.mock_vehicle.copter import (
+    GUIDED,
+    LAND,
+    RESULT_ACCEPTED,
+    RESULT_FAILED,
+    RESULT_UNSUPPORTED,
+    RTL,
+    Copter,
+)
 from sim.mock_vehicle.errors import MockVehicleError
 from sim.mock_vehicle.faults import FaultyLink
-from sim.mock_vehicle.kinematics import GRAVITY_M_S2, MAX_STEP_S, BatteryModel, PointMass
+from sim.mock_vehicle.kinematics import GRAVITY_M_S2
 from uavfleet.mavlink.link import MavlinkLink, Message, dialect
-from uavfleet.mavlink.local_frame import LocalFrame
-from uavfleet.mavlink.modes import ARDUCOPTER_MODES, ARDUCOPTER_NAMES
 
 log = logging.getLogger(__name__)
 
 M: Any = dialect  # MAVLink constants (pymavlink is untyped)
 
-#: MAV_RESULT codes as plain ints (pymavlink's constants are untyped).
-RESULT_ACCEPTED: int = M.MAV_RESULT_ACCEPTED
-RESULT_DENIED: int = M.MAV_RESULT_DENIED
-RESULT_FAILED: int = M.MAV_RESULT_FAILED
-RESULT_UNSUPPORTED: int = M.MAV_RESULT_UNSUPPORTED
-
 AUTOPILOT_COMPONENT = 1
 _FORCE_DISARM = 21196
 _MIN_WAKE_S = 0.001
 _MAX_WAKE_S = 0.05
-
-GUIDED, LOITER, RTL, LAND = (ARDUCOPTER_MODES[n] for n in ("GUIDED", "LOITER", "RTL", "LAND"))
-#: Modes the mock flies; the hold modes just hold position (there is no pilot stick).
-_SUPPORTED_MODES = {
-    ARDUCOPTER_MODES[n]
-    for n in ("STABILIZE", "ALT_HOLD", "GUIDED", "LOITER", "RTL", "LAND", "POSHOLD", "BRAKE")
-}
-_GPS_MODES = {ARDUCOPTER_MODES[n] for n in ("GUIDED", "LOITER", "RTL", "POSHOLD", "BRAKE")}
-_ARMABLE_MODES = _SUPPORTED_MODES - {RTL, LAND}
 
 _SENSORS = (
     M.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -105,27 +97,12 @@ class MockVehicle:
     ) -> None:
         self.config = config
         self.rng = rng if rng is not None else np.random.default_rng(config.seed)
-        self.frame = LocalFrame(config.home[0], config.home[1])
-        self.body = PointMass()
-        self.battery = BatteryModel(
-            remaining_pct=config.battery_start_pct,
-            drain_pct_per_s=config.battery_drain_pct_per_s,
-            drain_pct_per_m=config.battery_drain_pct_per_m,
-        )
         self.counters: dict[str, int] = {"dropped_in": 0, "dropped_out": 0, "commands": 0}
-        self.mode = ARDUCOPTER_MODES["STABILIZE"]
-        self.armed = False
-        self.speed_m_s = config.cruise_speed_m_s
-        self.rtl_alt_m = config.rtl_alt_m
-        self._target: tuple[float, float, float] | None = None  # GUIDED / hold target, ENU m
-        self._taking_off = False
-        self._was_airborne = False
-        self._rtl_phase = "climb"
-        self._failsafe = False
-        self._gps_ok = True
-        self._crashed = False
-        self._yaw_rad = 0.0
-        self._sim_t = 0.0
+        self.copter = Copter(
+            config,
+            say=self._statustext,
+            changed=self._heartbeat_now,
+        )
         self._clock = _SimClock(config.time_scale)
         self._intervals: dict[int, float | None] = {}
         self._next_due: dict[int, float] = {}
@@ -216,28 +193,14 @@ class MockVehicle:
 
     @property
     def state(self) -> MockState:
-        self._advance(self._clock.now())
-        lat, lon = self.frame.to_latlon(self.body.east_m, self.body.north_m)
-        return MockState(
-            sim_time_s=self._sim_t,
-            mode=ARDUCOPTER_NAMES.get(self.mode, str(self.mode)),
-            armed=self.armed,
-            lat_deg=lat,
-            lon_deg=lon,
-            alt_rel_m=self.body.up_m,
-            speed_m_s=self.body.speed_m_s,
-            battery_pct=self.battery.remaining_pct,
-            landed=self._landed,
-            gps_ok=self._gps_ok,
-            failsafe=self._failsafe,
-            crashed=self._crashed,
-        )
+        self.copter.advance(self._clock.now())
+        return self.copter.snapshot()
 
     # ------------------------------------------------------------------------ main loop
     async def _loop(self) -> None:
         while not self._stop.is_set():
             now = self._clock.now()
-            self._advance(now)
+            self.copter.advance(now)
             self._send_due(now)
             next_due = min(self._next_due.values(), default=now + 1.0)
             wake_s = min(_MAX_WAKE_S, max(_MIN_WAKE_S, (next_due - now) / self._clock.scale))
@@ -245,132 +208,9 @@ class MockVehicle:
                 async with asyncio.timeout(wake_s):
                     await self._stop.wait()
 
-    def _advance(self, now: float) -> None:
-        """Integrate physics and battery from the last step to ``now`` (simulated seconds)."""
-        if now <= self._sim_t:
-            return
-        self._check_timed_faults(now)
-        cfg = self.config
-        remaining = now - self._sim_t
-        steps = max(1, math.ceil(remaining / MAX_STEP_S))
-        dt = remaining / steps
-        for _ in range(steps):
-            if not self.armed:
-                if self.body.up_m > 0.0:  # force-disarmed in the air: it falls
-                    self.body.stop_on_ground()
-                continue
-            target = self._current_target()
-            descent = cfg.land_speed_m_s if self._landing else cfg.descent_rate_m_s
-            flown = self.body.step(
-                dt,
-                target,
-                speed_m_s=self.speed_m_s,
-                climb_m_s=cfg.climb_rate_m_s,
-                descent_m_s=descent,
-                accel_m_s2=cfg.accel_m_s2,
-            )
-            self.battery.drain(dt, flown, self.armed)
-            self._after_step(target)
-        self._sim_t = now
-        if self.body.speed_m_s > 0.5:
-            self._yaw_rad = math.atan2(self.body.ve, self.body.vn)
-        self._check_battery()
-
-    @property
-    def _landing(self) -> bool:
-        return self.mode == LAND or (self.mode == RTL and self._rtl_phase == "land")
-
-    @property
-    def _landed(self) -> bool:
-        return self.body.up_m <= 0.01 and not self._taking_off
-
-    def _current_target(self) -> tuple[float, float, float]:
-        b = self.body
-        if self.mode == RTL:
-            if self._rtl_phase == "climb":
-                return (b.east_m, b.north_m, max(self.rtl_alt_m, b.up_m))
-            if self._rtl_phase == "return":
-                return (0.0, 0.0, max(self.rtl_alt_m, b.up_m))
-            return (0.0, 0.0, 0.0)
-        if self.mode == LAND:
-            return (b.east_m, b.north_m, 0.0)
-        if self._target is None:
-            self._target = (b.east_m, b.north_m, b.up_m)
-        return self._target
-
-    def _after_step(self, target: tuple[float, float, float]) -> None:
-        b = self.body
-        if self._taking_off and b.up_m >= target[2] - 0.1:
-            self._taking_off = False
-        if self.mode == RTL:
-            if self._rtl_phase == "climb" and b.up_m >= target[2] - 0.1:
-                self._rtl_phase = "return"
-            elif self._rtl_phase == "return" and math.hypot(b.east_m, b.north_m) < 0.5:
-                self._rtl_phase = "land"
-        if self.armed and b.up_m <= 0.0 and not self._taking_off:
-            # Touchdown: in LAND, RTL or a GUIDED target on the ground, the land detector disarms.
-            if self._landing or (
-                self.mode == GUIDED and target[2] <= 0.0 and b.vu <= 0.0 and self._was_airborne
-            ):
-                self._disarm("landed")
-        if b.up_m > 0.5:
-            self._was_airborne = True
-
-    def _check_timed_faults(self, now: float) -> None:
-        faults = self.config.faults
-        if faults.crash_at is not None and now >= faults.crash_at and not self._crashed:
-            self._crashed = True
-            log.info("mock vehicle crashed (silent)", extra={"event": {"sysid": self.config.sysid}})
-        gps_ok = not faults.gps_lost(now)
-        if gps_ok != self._gps_ok:
-            self._gps_ok = gps_ok
-            if not gps_ok:
-                self._statustext(M.MAV_SEVERITY_CRITICAL, "GPS lost")
-                if self.armed and not self._landed and self.mode in _GPS_MODES:
-                    self._statustext(M.MAV_SEVERITY_CRITICAL, "EKF Failsafe: changed to LAND Mode")
-                    self._set_mode(LAND)
-            else:
-                self._statustext(M.MAV_SEVERITY_INFO, "GPS: 3D fix")
-
-    def _battery_low(self) -> bool:
-        at = self.config.faults.battery_failsafe_at
-        return self.battery.remaining_pct <= self.config.battery_failsafe_pct or (
-            at is not None and self._sim_t >= at
-        )
-
-    def _check_battery(self) -> None:
-        if self._failsafe or not self.armed or not self._battery_low():
-            return
-        self._failsafe = True
-        if self._landed:
-            self._statustext(M.MAV_SEVERITY_CRITICAL, "Battery failsafe: disarming")
-            self._disarm("battery failsafe")
-        elif self.mode not in (RTL, LAND):
-            self._statustext(M.MAV_SEVERITY_CRITICAL, "Battery failsafe: changed to RTL Mode")
-            self._set_mode(RTL)
-
-    # ------------------------------------------------------------------------ state changes
-    def _set_mode(self, mode: int) -> None:
-        b = self.body
-        self.mode = mode
-        self._target = (b.east_m, b.north_m, b.up_m)  # every mode starts by holding position
-        if mode == RTL:
-            self._rtl_phase = "climb"
-        self._taking_off = False
-        self._send_now(M.MAVLINK_MSG_ID_HEARTBEAT)
-
-    def _disarm(self, why: str) -> None:
-        self.armed = False
-        self._taking_off = False
-        self._was_airborne = False
-        if self.body.up_m <= 0.0:
-            self.body.stop_on_ground()
-        self._statustext(M.MAV_SEVERITY_INFO, f"Disarming motors ({why})")
-        self._send_now(M.MAVLINK_MSG_ID_HEARTBEAT)
-
     # ------------------------------------------------------------------------ link I/O + faults
     def _blocked(self) -> bool:
-        return self._crashed or self.config.faults.in_outage(self._clock.now())
+        return self.copter.crashed or self.config.faults.in_outage(self._clock.now())
 
     def _on_link_message(self, msg: Message) -> None:
         if self._io is not None:
@@ -409,31 +249,31 @@ class MockVehicle:
         return True
 
     def _boot_ms(self) -> int:
-        return int(self._sim_t * 1000) & 0xFFFFFFFF
+        return int(self.copter.sim_t * 1000) & 0xFFFFFFFF
 
     def _latlon_int(self) -> tuple[int, int]:
-        lat, lon = self.frame.to_latlon(self.body.east_m, self.body.north_m)
+        lat, lon = self.copter.frame.to_latlon(self.copter.body.east_m, self.copter.body.north_m)
         return round(lat * 1e7), round(lon * 1e7)
 
     def _heading_cdeg(self) -> int:
-        return round(math.degrees(self._yaw_rad) % 360.0 * 100) % 36000
+        return round(math.degrees(self.copter.yaw_rad) % 360.0 * 100) % 36000
 
     def _msg_heartbeat(self) -> Message:
         base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
-        if self.mode == GUIDED:
+        if self.copter.mode == GUIDED:
             base |= M.MAV_MODE_FLAG_GUIDED_ENABLED
-        if self.armed:
+        if self.copter.armed:
             base |= M.MAV_MODE_FLAG_SAFETY_ARMED
-        status = M.MAV_STATE_ACTIVE if self.armed else M.MAV_STATE_STANDBY
-        if self._failsafe and self.armed:
+        status = M.MAV_STATE_ACTIVE if self.copter.armed else M.MAV_STATE_STANDBY
+        if self.copter.failsafe and self.copter.armed:
             status = M.MAV_STATE_CRITICAL
         return self.link.mav.heartbeat_encode(
-            M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, self.mode, status
+            M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, self.copter.mode, status
         )
 
     def _msg_global_position(self) -> Message:
         lat, lon = self._latlon_int()
-        b = self.body
+        b = self.copter.body
         return self.link.mav.global_position_int_encode(
             self._boot_ms(),
             lat,
@@ -447,18 +287,18 @@ class MockVehicle:
         )
 
     def _msg_attitude(self) -> Message:
-        b = self.body
-        c, s = math.cos(self._yaw_rad), math.sin(self._yaw_rad)
+        b = self.copter.body
+        c, s = math.cos(self.copter.yaw_rad), math.sin(self.copter.yaw_rad)
         a_fwd = b.an * c + b.ae * s
         a_right = b.ae * c - b.an * s
         pitch = -math.atan2(a_fwd, GRAVITY_M_S2)
         roll = math.atan2(a_right, GRAVITY_M_S2)
-        yaw = (self._yaw_rad + math.pi) % (2 * math.pi) - math.pi
+        yaw = (self.copter.yaw_rad + math.pi) % (2 * math.pi) - math.pi
         return self.link.mav.attitude_encode(self._boot_ms(), roll, pitch, yaw, 0.0, 0.0, 0.0)
 
     def _msg_vfr_hud(self) -> Message:
-        b = self.body
-        throttle = 0 if not self.armed else int(min(100, max(0, 45 + 10 * b.vu)))
+        b = self.copter.body
+        throttle = 0 if not self.copter.armed else int(min(100, max(0, 45 + 10 * b.vu)))
         return self.link.mav.vfr_hud_encode(
             b.speed_m_s,
             b.speed_m_s,
@@ -470,9 +310,9 @@ class MockVehicle:
 
     def _msg_sys_status(self) -> Message:
         health = _SENSORS
-        if not self._gps_ok:
+        if not self.copter.gps_ok:
             health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
-        if self._arming_problem() is not None:
+        if self.copter.arming_problem() is not None:
             health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
         enabled = _SENSORS & ~M.MAV_SYS_STATUS_GEOFENCE
         return self.link.mav.sys_status_encode(
@@ -480,9 +320,9 @@ class MockVehicle:
             enabled,
             health,
             200,
-            round(self.battery.voltage_v * 1000),
+            round(self.copter.battery.voltage_v * 1000),
             round(self._current_a() * 100),
-            round(self.battery.remaining_pct),
+            round(self.copter.battery.remaining_pct),
             0,
             0,
             0,
@@ -492,29 +332,29 @@ class MockVehicle:
         )
 
     def _current_a(self) -> float:
-        return 1.0 if not self.armed else 12.0 + 2.0 * self.body.speed_m_s
+        return 1.0 if not self.copter.armed else 12.0 + 2.0 * self.copter.body.speed_m_s
 
     def _msg_gps_raw(self) -> Message:
         lat, lon = self._latlon_int()
-        b = self.body
-        fix = M.GPS_FIX_TYPE_3D_FIX if self._gps_ok else M.GPS_FIX_TYPE_NO_FIX
-        sats = 12 if self._gps_ok else 0
+        b = self.copter.body
+        fix = M.GPS_FIX_TYPE_3D_FIX if self.copter.gps_ok else M.GPS_FIX_TYPE_NO_FIX
+        sats = 12 if self.copter.gps_ok else 0
         cog = round(math.degrees(math.atan2(b.ve, b.vn)) % 360.0 * 100) % 36000
         return self.link.mav.gps_raw_int_encode(
-            int(self._sim_t * 1e6),
+            int(self.copter.sim_t * 1e6),
             fix,
             lat,
             lon,
             round((self.config.home[2] + b.up_m) * 1000),
-            80 if self._gps_ok else 9999,
-            120 if self._gps_ok else 9999,
+            80 if self.copter.gps_ok else 9999,
+            120 if self.copter.gps_ok else 9999,
             round(b.speed_m_s * 100),
             cog,
             sats,
         )
 
     def _msg_battery_status(self) -> Message:
-        cell_mv = round(self.battery.voltage_v / 4 * 1000)
+        cell_mv = round(self.copter.battery.voltage_v / 4 * 1000)
         voltages = [cell_mv] * 4 + [65535] * 6
         return self.link.mav.battery_status_encode(
             0,
@@ -523,9 +363,9 @@ class MockVehicle:
             32767,
             voltages,
             round(self._current_a() * 100),
-            round(self.battery.consumed_mah),
+            round(self.copter.battery.consumed_mah),
             -1,
-            round(self.battery.remaining_pct),
+            round(self.copter.battery.remaining_pct),
         )
 
     def _msg_home(self) -> Message:
@@ -541,15 +381,15 @@ class MockVehicle:
             0.0,
             0.0,
             0.0,
-            int(self._sim_t * 1e6),
+            int(self.copter.sim_t * 1e6),
         )
 
     def _msg_extended(self) -> Message:
-        if self._landed:
+        if self.copter.landed:
             state = M.MAV_LANDED_STATE_ON_GROUND
-        elif self._taking_off:
+        elif self.copter.taking_off:
             state = M.MAV_LANDED_STATE_TAKEOFF
-        elif self._landing:
+        elif self.copter.landing:
             state = M.MAV_LANDED_STATE_LANDING
         else:
             state = M.MAV_LANDED_STATE_IN_AIR
@@ -583,6 +423,9 @@ class MockVehicle:
         M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: _msg_autopilot_version,
     }
 
+    def _heartbeat_now(self) -> None:
+        self._send_now(M.MAVLINK_MSG_ID_HEARTBEAT)
+
     def _statustext(self, severity: int, text: str) -> None:
         log.info(text, extra={"event": {"sysid": self.config.sysid}})
         if self._link is not None:
@@ -597,7 +440,7 @@ class MockVehicle:
             return  # for another vehicle on a shared router
         if getattr(msg, "target_component", 0) not in (0, AUTOPILOT_COMPONENT):
             return
-        self._advance(self._clock.now())  # act on a fresh state
+        self.copter.advance(self._clock.now())  # act on a fresh state
         handler = self._MESSAGE_HANDLERS.get(msg.get_type())
         if handler is not None:
             handler(self, msg)
@@ -634,22 +477,22 @@ class MockVehicle:
     ) -> int:
         """Execute one command; returns the MAV_RESULT for its ACK."""
         if command == M.MAV_CMD_COMPONENT_ARM_DISARM:
-            return self._cmd_arm(p[0] > 0.5, int(p[1]) == _FORCE_DISARM)
+            return self.copter.arm(p[0] > 0.5, int(p[1]) == _FORCE_DISARM)
         if command == M.MAV_CMD_NAV_TAKEOFF:
-            return self._cmd_takeoff(p[6])
+            return self.copter.takeoff(p[6])
         if command == M.MAV_CMD_NAV_LAND:
-            return self._cmd_mode(LAND)
+            return self.copter.change_mode(LAND)
         if command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return self._cmd_mode(RTL)
+            return self.copter.change_mode(RTL)
         if command == M.MAV_CMD_DO_SET_MODE:
             if not int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 return RESULT_UNSUPPORTED
-            return self._cmd_mode(int(p[1]))
+            return self.copter.change_mode(int(p[1]))
         if command == M.MAV_CMD_DO_REPOSITION:
             return self._cmd_reposition(p, frame)
         if command == M.MAV_CMD_DO_CHANGE_SPEED:
             if p[1] > 0:
-                self.speed_m_s = min(float(p[1]), 30.0)
+                self.copter.set_speed(float(p[1]))
             return RESULT_ACCEPTED
         if command == M.MAV_CMD_REQUEST_MESSAGE:
             return RESULT_ACCEPTED if self._send_now(int(p[0])) else RESULT_FAILED
@@ -662,62 +505,6 @@ class MockVehicle:
         if command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             return self._cmd_interval(int(p[0]), p[1])
         return RESULT_UNSUPPORTED
-
-    def _arming_problem(self) -> str | None:
-        if not self._gps_ok:
-            return "PreArm: GPS 1: Bad fix"
-        if self._battery_low():
-            return "PreArm: Battery below minimum"
-        if self.mode not in _ARMABLE_MODES:
-            return "Arm: Mode not armable"
-        return None
-
-    def _cmd_arm(self, arm: bool, force: bool) -> int:
-        if arm:
-            if self.armed:
-                return RESULT_ACCEPTED
-            problem = self._arming_problem()
-            if problem is not None and not force:
-                self._statustext(M.MAV_SEVERITY_CRITICAL, problem)
-                return RESULT_FAILED
-            self.armed = True
-            self._failsafe = False
-            self._target = (self.body.east_m, self.body.north_m, 0.0)
-            self._statustext(M.MAV_SEVERITY_INFO, "Arming motors")
-            self._send_now(M.MAVLINK_MSG_ID_HEARTBEAT)
-            return RESULT_ACCEPTED
-        if not self.armed:
-            return RESULT_ACCEPTED
-        if not self._landed and not force:
-            self._statustext(M.MAV_SEVERITY_CRITICAL, "Disarm: vehicle is flying")
-            return RESULT_FAILED
-        self._disarm("forced" if force else "command")
-        return RESULT_ACCEPTED
-
-    def _cmd_takeoff(self, alt_m: float) -> int:
-        if not self.armed or self.mode != GUIDED or not self._landed or not alt_m > 0:
-            why = (
-                "not armed"
-                if not self.armed
-                else "not in GUIDED"
-                if self.mode != GUIDED
-                else ("already flying" if not self._landed else "bad altitude")
-            )
-            self._statustext(M.MAV_SEVERITY_WARNING, f"Takeoff refused: {why}")
-            return RESULT_FAILED
-        self._target = (self.body.east_m, self.body.north_m, float(alt_m))
-        self._taking_off = True
-        return RESULT_ACCEPTED
-
-    def _cmd_mode(self, mode: int) -> int:
-        if mode not in _SUPPORTED_MODES:
-            return RESULT_FAILED
-        if mode in _GPS_MODES and not self._gps_ok:
-            self._statustext(M.MAV_SEVERITY_WARNING, "Mode change failed: requires position")
-            return RESULT_FAILED
-        if mode != self.mode:
-            self._set_mode(mode)
-        return RESULT_ACCEPTED
 
     def _cmd_interval(self, msg_id: int, interval_us: float) -> int:
         if msg_id not in self._BUILDERS or msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
@@ -736,7 +523,7 @@ class MockVehicle:
         if interval is None:
             self._next_due.pop(msg_id, None)
         else:
-            self._next_due[msg_id] = self._sim_t
+            self._next_due[msg_id] = self.copter.sim_t
         return RESULT_ACCEPTED
 
     def _alt_rel(self, alt: float, frame: int | None) -> float:
@@ -744,40 +531,28 @@ class MockVehicle:
             return alt - self.config.home[2]
         return alt
 
-    def _fly_to(self, lat_deg: float, lon_deg: float, alt_rel_m: float) -> None:
-        east, north = self.frame.to_en(lat_deg, lon_deg)
-        self._target = (east, north, max(0.0, alt_rel_m))
-        self._taking_off = False
-
     def _cmd_reposition(self, p: tuple[float, ...], frame: int | None) -> int:
-        if not self.armed or self._landed or not self._gps_ok:
-            return RESULT_FAILED
-        if self.mode != GUIDED:
-            if not int(p[1]) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
-                return RESULT_DENIED
-            self._set_mode(GUIDED)
-        if p[0] > 0:
-            self.speed_m_s = min(float(p[0]), 30.0)
         # COMMAND_INT carries degE7 in x/y; COMMAND_LONG carries degrees in param5/6.
         lat, lon = (p[4] / 1e7, p[5] / 1e7) if frame is not None else (p[4], p[5])
-        alt = self.body.up_m if math.isnan(p[6]) else self._alt_rel(p[6], frame)
-        self._fly_to(lat, lon, alt)
-        return RESULT_ACCEPTED
+        return self.copter.reposition(
+            lat,
+            lon,
+            None if math.isnan(p[6]) else self._alt_rel(p[6], frame),
+            speed_m_s=float(p[0]),
+            may_change_mode=bool(int(p[1]) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE),
+        )
 
     def _on_set_position_target(self, msg: Message) -> None:
-        # ArduCopter follows position targets only in GUIDED, armed and airborne.
-        if self.mode != GUIDED or not self.armed or self._landed or not self._gps_ok:
-            return
         if msg.type_mask & 0b111:
             return  # velocity/acceleration-only targets are not simulated
-        self._fly_to(
+        self.copter.follow(
             msg.lat_int / 1e7, msg.lon_int / 1e7, self._alt_rel(msg.alt, msg.coordinate_frame)
         )
 
     def _on_set_mode(self, msg: Message) -> None:
         result = RESULT_UNSUPPORTED
         if msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            result = self._cmd_mode(int(msg.custom_mode))
+            result = self.copter.change_mode(int(msg.custom_mode))
         # ArduPilot acknowledges SET_MODE with a COMMAND_ACK whose command is the message id.
         self._ack(msg, M.MAVLINK_MSG_ID_SET_MODE, result)
 
@@ -834,9 +609,9 @@ class MockVehicle:
         value = float(msg.param_value)
         self._params[name] = value
         if name == "RTL_ALT":
-            self.rtl_alt_m = max(1.0, value / 100.0)
+            self.copter.rtl_alt_m = max(1.0, value / 100.0)
         elif name == "WPNAV_SPEED":
-            self.speed_m_s = max(0.1, value / 100.0)
+            self.copter.speed_m_s = max(0.1, value / 100.0)
         self._emit(self._param_value(name))
 
     # ------------------------------------------------------------------------ missions, time, ping
@@ -870,7 +645,7 @@ class MockVehicle:
 
     def _on_timesync(self, msg: Message) -> None:
         if msg.tc1 == 0:
-            self._emit(self.link.mav.timesync_encode(int(self._sim_t * 1e9), msg.ts1))
+            self._emit(self.link.mav.timesync_encode(int(self.copter.sim_t * 1e9), msg.ts1))
 
     def _on_ping(self, msg: Message) -> None:
         if msg.target_system == 0:

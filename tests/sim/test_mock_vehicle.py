@@ -177,7 +177,7 @@ async def test_params_missions_timesync_ping():
         echoed = await gcs.wait_for(
             lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "RTL_ALT", timeout_s=2
         )
-        assert echoed.param_value == 2500 and mock.rtl_alt_m == 25.0
+        assert echoed.param_value == 2500 and mock.copter.rtl_alt_m == 25.0
         gcs.send(gcs.mav.param_request_read_encode(2, 1, b"WPNAV_SPEED", -1))
         read = await gcs.wait_for(
             lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "WPNAV_SPEED", timeout_s=2
