@@ -32,9 +32,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from sim.mock_vehicle.config import DEFAULT_RATES_HZ, MockState, MockVehicleConfig
+from sim.mock_vehicle.config import MockState, MockVehicleConfig
 from sim.mock_vehicle.copter import (
-    GUIDED,
     LAND,
     RESULT_ACCEPTED,
     RESULT_FAILED,
@@ -44,7 +43,7 @@ from sim.mock_vehicle.copter import (
 )
 from sim.mock_vehicle.errors import MockVehicleError
 from sim.mock_vehicle.faults import FaultyLink
-from sim.mock_vehicle.kinematics import GRAVITY_M_S2
+from sim.mock_vehicle.telemetry import ENCODERS, Streams
 from uavfleet.mavlink.link import MavlinkLink, Message, dialect
 
 log = logging.getLogger(__name__)
@@ -55,28 +54,6 @@ AUTOPILOT_COMPONENT = 1
 _FORCE_DISARM = 21196
 _MIN_WAKE_S = 0.001
 _MAX_WAKE_S = 0.05
-
-_SENSORS = (
-    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
-    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-    | M.MAV_SYS_STATUS_SENSOR_GPS
-    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | M.MAV_SYS_STATUS_AHRS
-    | M.MAV_SYS_STATUS_SENSOR_BATTERY
-    | M.MAV_SYS_STATUS_GEOFENCE
-    | M.MAV_SYS_STATUS_PREARM_CHECK
-)
-_CAPABILITIES = (
-    M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-    | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-    | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-)
-#: ArduCopter 4.5.0 official (major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE).
-_FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255
 
 
 class _SimClock:
@@ -104,9 +81,7 @@ class MockVehicle:
             changed=self._heartbeat_now,
         )
         self._clock = _SimClock(config.time_scale)
-        self._intervals: dict[int, float | None] = {}
-        self._next_due: dict[int, float] = {}
-        self._set_default_intervals()
+        self.streams = Streams(config.rates_hz)
         self._params = self._initial_params()
         self._link: MavlinkLink | None = None
         self._task: asyncio.Task[None] | None = None
@@ -201,8 +176,9 @@ class MockVehicle:
         while not self._stop.is_set():
             now = self._clock.now()
             self.copter.advance(now)
-            self._send_due(now)
-            next_due = min(self._next_due.values(), default=now + 1.0)
+            for msg_id in self.streams.due(now):
+                self._send_now(msg_id)
+            next_due = self.streams.next_due(default=now + 1.0)
             wake_s = min(_MAX_WAKE_S, max(_MIN_WAKE_S, (next_due - now) / self._clock.scale))
             with contextlib.suppress(TimeoutError):
                 async with asyncio.timeout(wake_s):
@@ -223,205 +199,12 @@ class MockVehicle:
         self._io.send(msg)
 
     # ------------------------------------------------------------------------ streams
-    def _set_default_intervals(self) -> None:
-        for name, hz in self.config.rates_hz.items():
-            msg_id = getattr(M, f"MAVLINK_MSG_ID_{name}")
-            self._intervals[msg_id] = 1.0 / hz if hz > 0 else None
-        self._next_due = {mid: 0.0 for mid, iv in self._intervals.items() if iv is not None}
-
-    def _send_due(self, now: float) -> None:
-        for msg_id, due in list(self._next_due.items()):
-            if now >= due:
-                interval = self._intervals.get(msg_id)
-                if interval is None:
-                    del self._next_due[msg_id]
-                    continue
-                self._send_now(msg_id)
-                # Catch up without bursts: the next one is one interval from now if we fell behind.
-                nxt = due + interval
-                self._next_due[msg_id] = nxt if nxt > now else now + interval
-
     def _send_now(self, msg_id: int) -> bool:
-        builder = self._BUILDERS.get(msg_id)
-        if builder is None or self._link is None:
+        encode = ENCODERS.get(msg_id)
+        if encode is None or self._link is None:
             return False
-        self._emit(builder(self))
+        self._emit(encode(self.copter, self._link.mav))
         return True
-
-    def _boot_ms(self) -> int:
-        return int(self.copter.sim_t * 1000) & 0xFFFFFFFF
-
-    def _latlon_int(self) -> tuple[int, int]:
-        lat, lon = self.copter.frame.to_latlon(self.copter.body.east_m, self.copter.body.north_m)
-        return round(lat * 1e7), round(lon * 1e7)
-
-    def _heading_cdeg(self) -> int:
-        return round(math.degrees(self.copter.yaw_rad) % 360.0 * 100) % 36000
-
-    def _msg_heartbeat(self) -> Message:
-        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
-        if self.copter.mode == GUIDED:
-            base |= M.MAV_MODE_FLAG_GUIDED_ENABLED
-        if self.copter.armed:
-            base |= M.MAV_MODE_FLAG_SAFETY_ARMED
-        status = M.MAV_STATE_ACTIVE if self.copter.armed else M.MAV_STATE_STANDBY
-        if self.copter.failsafe and self.copter.armed:
-            status = M.MAV_STATE_CRITICAL
-        return self.link.mav.heartbeat_encode(
-            M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, self.copter.mode, status
-        )
-
-    def _msg_global_position(self) -> Message:
-        lat, lon = self._latlon_int()
-        b = self.copter.body
-        return self.link.mav.global_position_int_encode(
-            self._boot_ms(),
-            lat,
-            lon,
-            round((self.config.home[2] + b.up_m) * 1000),
-            round(b.up_m * 1000),
-            round(b.vn * 100),
-            round(b.ve * 100),
-            round(-b.vu * 100),
-            self._heading_cdeg(),
-        )
-
-    def _msg_attitude(self) -> Message:
-        b = self.copter.body
-        c, s = math.cos(self.copter.yaw_rad), math.sin(self.copter.yaw_rad)
-        a_fwd = b.an * c + b.ae * s
-        a_right = b.ae * c - b.an * s
-        pitch = -math.atan2(a_fwd, GRAVITY_M_S2)
-        roll = math.atan2(a_right, GRAVITY_M_S2)
-        yaw = (self.copter.yaw_rad + math.pi) % (2 * math.pi) - math.pi
-        return self.link.mav.attitude_encode(self._boot_ms(), roll, pitch, yaw, 0.0, 0.0, 0.0)
-
-    def _msg_vfr_hud(self) -> Message:
-        b = self.copter.body
-        throttle = 0 if not self.copter.armed else int(min(100, max(0, 45 + 10 * b.vu)))
-        return self.link.mav.vfr_hud_encode(
-            b.speed_m_s,
-            b.speed_m_s,
-            self._heading_cdeg() // 100,
-            throttle,
-            self.config.home[2] + b.up_m,
-            b.vu,
-        )
-
-    def _msg_sys_status(self) -> Message:
-        health = _SENSORS
-        if not self.copter.gps_ok:
-            health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
-        if self.copter.arming_problem() is not None:
-            health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
-        enabled = _SENSORS & ~M.MAV_SYS_STATUS_GEOFENCE
-        return self.link.mav.sys_status_encode(
-            _SENSORS,
-            enabled,
-            health,
-            200,
-            round(self.copter.battery.voltage_v * 1000),
-            round(self._current_a() * 100),
-            round(self.copter.battery.remaining_pct),
-            0,
-            0,
-            0,
-            0,
-            0,
-            0,
-        )
-
-    def _current_a(self) -> float:
-        return 1.0 if not self.copter.armed else 12.0 + 2.0 * self.copter.body.speed_m_s
-
-    def _msg_gps_raw(self) -> Message:
-        lat, lon = self._latlon_int()
-        b = self.copter.body
-        fix = M.GPS_FIX_TYPE_3D_FIX if self.copter.gps_ok else M.GPS_FIX_TYPE_NO_FIX
-        sats = 12 if self.copter.gps_ok else 0
-        cog = round(math.degrees(math.atan2(b.ve, b.vn)) % 360.0 * 100) % 36000
-        return self.link.mav.gps_raw_int_encode(
-            int(self.copter.sim_t * 1e6),
-            fix,
-            lat,
-            lon,
-            round((self.config.home[2] + b.up_m) * 1000),
-            80 if self.copter.gps_ok else 9999,
-            120 if self.copter.gps_ok else 9999,
-            round(b.speed_m_s * 100),
-            cog,
-            sats,
-        )
-
-    def _msg_battery_status(self) -> Message:
-        cell_mv = round(self.copter.battery.voltage_v / 4 * 1000)
-        voltages = [cell_mv] * 4 + [65535] * 6
-        return self.link.mav.battery_status_encode(
-            0,
-            M.MAV_BATTERY_FUNCTION_ALL,
-            M.MAV_BATTERY_TYPE_LIPO,
-            32767,
-            voltages,
-            round(self._current_a() * 100),
-            round(self.copter.battery.consumed_mah),
-            -1,
-            round(self.copter.battery.remaining_pct),
-        )
-
-    def _msg_home(self) -> Message:
-        lat, lon, alt = self.config.home
-        return self.link.mav.home_position_encode(
-            round(lat * 1e7),
-            round(lon * 1e7),
-            round(alt * 1000),
-            0.0,
-            0.0,
-            0.0,
-            [1.0, 0.0, 0.0, 0.0],
-            0.0,
-            0.0,
-            0.0,
-            int(self.copter.sim_t * 1e6),
-        )
-
-    def _msg_extended(self) -> Message:
-        if self.copter.landed:
-            state = M.MAV_LANDED_STATE_ON_GROUND
-        elif self.copter.taking_off:
-            state = M.MAV_LANDED_STATE_TAKEOFF
-        elif self.copter.landing:
-            state = M.MAV_LANDED_STATE_LANDING
-        else:
-            state = M.MAV_LANDED_STATE_IN_AIR
-        return self.link.mav.extended_sys_state_encode(M.MAV_VTOL_STATE_UNDEFINED, state)
-
-    def _msg_autopilot_version(self) -> Message:
-        return self.link.mav.autopilot_version_encode(
-            _CAPABILITIES,
-            _FLIGHT_SW_VERSION,
-            0,
-            0,
-            0,
-            [0] * 8,
-            [0] * 8,
-            [0] * 8,
-            0x1209,
-            0x5740,
-            0x4D4F434B00000000 | self.config.sysid,
-        )
-
-    _BUILDERS: ClassVar[dict[int, Callable[[MockVehicle], Message]]] = {
-        M.MAVLINK_MSG_ID_HEARTBEAT: _msg_heartbeat,
-        M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: _msg_global_position,
-        M.MAVLINK_MSG_ID_ATTITUDE: _msg_attitude,
-        M.MAVLINK_MSG_ID_VFR_HUD: _msg_vfr_hud,
-        M.MAVLINK_MSG_ID_SYS_STATUS: _msg_sys_status,
-        M.MAVLINK_MSG_ID_GPS_RAW_INT: _msg_gps_raw,
-        M.MAVLINK_MSG_ID_BATTERY_STATUS: _msg_battery_status,
-        M.MAVLINK_MSG_ID_HOME_POSITION: _msg_home,
-        M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: _msg_extended,
-        M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: _msg_autopilot_version,
-    }
 
     def _heartbeat_now(self) -> None:
         self._send_now(M.MAVLINK_MSG_ID_HEARTBEAT)
@@ -503,28 +286,8 @@ class MockVehicle:
             self._send_now(M.MAVLINK_MSG_ID_HOME_POSITION)
             return RESULT_ACCEPTED
         if command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
-            return self._cmd_interval(int(p[0]), p[1])
+            return self.streams.set_interval(int(p[0]), p[1], self.copter.sim_t)
         return RESULT_UNSUPPORTED
-
-    def _cmd_interval(self, msg_id: int, interval_us: float) -> int:
-        if msg_id not in self._BUILDERS or msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return RESULT_FAILED
-        if interval_us < 0:
-            self._intervals[msg_id] = None
-            self._next_due.pop(msg_id, None)
-            return RESULT_ACCEPTED
-        if interval_us == 0:
-            name = M.mavlink_map[msg_id].msgname
-            hz = DEFAULT_RATES_HZ.get(name, 0.0)
-            interval = 1.0 / hz if hz > 0 else None
-        else:
-            interval = max(interval_us / 1e6, 0.001)
-        self._intervals[msg_id] = interval
-        if interval is None:
-            self._next_due.pop(msg_id, None)
-        else:
-            self._next_due[msg_id] = self.copter.sim_t
-        return RESULT_ACCEPTED
 
     def _alt_rel(self, alt: float, frame: int | None) -> float:
         if frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT):
