@@ -7,7 +7,8 @@ import the grid-world half (and vice versa); it uses only ``uavfleet.mavlink`` a
 from sim.mock_vehicle.config import DEFAULT_HOME, DEFAULT_RATES_HZ, MockState, MockVehicleConfig
 from sim.mock_vehicle.errors import MockVehicleError
 from sim.mock_vehicle.faults import Faults
-from sim.mock_vehicle.vehicle import MockVehicle, run_fleet
+from sim.mock_vehicle.fleet import run_fleet
+from sim.mock_vehicle.vehicle import MockVehicle
 
 __all__ = [
     "DEFAULT_HOME",
