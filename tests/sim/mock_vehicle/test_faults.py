@@ -29,7 +29,9 @@ async def test_loss_out_drops_about_that_share_of_outgoing_messages():
         stream = positions(gcs)
         await asyncio.sleep(1.0)
         stream.close()
-        received = sum(1 for _ in stream._queue)
+        received = 0
+        async for _ in stream:  # closed: drains what arrived, then ends
+            received += 1
         sent, dropped = mock.link.counters["sent"], mock.counters["dropped_out"]
         assert sent + dropped > 50
         assert 0.35 < dropped / (sent + dropped) < 0.65
