@@ -100,6 +100,8 @@ def test_no_mock_vehicle_module_loads_the_grid_world():
     for module, mods in imported_by_each(mock).items():
         assert not GRID_WORLD & mods, f"{module} loads {sorted(GRID_WORLD & mods)}"
         assert not {"pettingzoo", "numba", "torch"} & top(mods), f"{module} loads the sim stack"
+        above = {m for m in mods if m.startswith((*TRAINING_STACK, "uavfleet.onboard"))}
+        assert not above, f"{module} imports {sorted(above)}"
 
 
 def test_cli_help_is_light():
