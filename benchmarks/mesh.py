@@ -30,7 +30,8 @@ sys.path.insert(0, str(ROOT))
 from uavfleet.core.fusion import FusionMap  # noqa: E402
 from uavfleet.fusion import codec  # noqa: E402
 from uavfleet.fusion.codec import Delta, delta_cells  # noqa: E402
-from uavfleet.fusion.mesh import Mesh, MeshConfig  # noqa: E402
+from uavfleet.fusion.config import MeshConfig  # noqa: E402
+from uavfleet.fusion.mesh import Mesh  # noqa: E402
 
 KEY = bytes(range(32))
 MISSION = "bench"

@@ -14,7 +14,8 @@ import json
 import sys
 from pathlib import Path
 
-from uavfleet.fusion.mesh import Mesh, MeshConfig
+from uavfleet.fusion.config import MeshConfig
+from uavfleet.fusion.mesh import Mesh
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:

@@ -143,7 +143,8 @@ async def _vehicle(port: int, vid: int, key: bytes, obeys: bool = True):
 
     from uavfleet.core import Cell
     from uavfleet.fusion.codec import VehicleState
-    from uavfleet.fusion.mesh import Mesh, MeshConfig
+    from uavfleet.fusion.config import MeshConfig
+    from uavfleet.fusion.mesh import Mesh
 
     config = MeshConfig(
         mission="cli", vehicle_id=vid, num_agents=3, shape=(4, 5), mode="client",

@@ -16,7 +16,8 @@ from uavfleet.core.fusion import FusionMap
 from uavfleet.core.grid import Cell
 from uavfleet.fusion import codec
 from uavfleet.fusion.codec import Claim, Delta, VehicleState, delta_cells
-from uavfleet.fusion.mesh import Mesh, MeshConfig, MeshError
+from uavfleet.fusion.config import MeshConfig, MeshError
+from uavfleet.fusion.mesh import Mesh
 
 pytestmark = pytest.mark.zenoh
 
@@ -205,3 +206,14 @@ def test_config_is_checked():
         MeshConfig("m", 0, 3, SHAPE, key=b"short")
     with pytest.raises(codec.MissionError):
         MeshConfig("bad/mission", 0, 3, SHAPE)
+
+
+def test_the_daemon_takes_the_same_config_as_a_router_observer(tmp_path):
+    from uavfleet.fusion.daemon import DaemonConfig
+
+    router = MeshConfig("m", None, mode="router", listen=["tcp/127.0.0.1:7447"])
+    assert DaemonConfig(router, tmp_path).mesh is router
+    with pytest.raises(MeshError, match="router"):
+        DaemonConfig(MeshConfig("m", None), tmp_path)  # a peer
+    with pytest.raises(MeshError, match="vehicle id"):
+        DaemonConfig(MeshConfig("m", 0, 3, SHAPE, mode="router"), tmp_path)

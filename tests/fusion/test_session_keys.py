@@ -6,8 +6,9 @@ import json
 
 import pytest
 
+from uavfleet.fusion.config import MeshConfig, SessionError
 from uavfleet.fusion.keys import KeyFileError, MissionKeys, load_mission_key
-from uavfleet.fusion.session import SessionError, SessionSettings, build_config
+from uavfleet.fusion.session import build_config
 
 
 def get(config, key):
@@ -15,8 +16,13 @@ def get(config, key):
 
 
 def test_config_has_explicit_endpoints_no_multicast_and_the_lease():
-    s = SessionSettings(
-        mode="router", listen=("tcp/127.0.0.1:7000",), connect=("tcp/127.0.0.1:7001",), lease_s=1.5
+    s = MeshConfig(
+        "m",
+        None,
+        mode="router",
+        listen=("tcp/127.0.0.1:7000",),
+        connect=("tcp/127.0.0.1:7001",),
+        lease_s=1.5,
     )
     c = build_config(s)
     assert get(c, "mode") == "router"
@@ -24,8 +30,10 @@ def test_config_has_explicit_endpoints_no_multicast_and_the_lease():
     assert get(c, "connect/endpoints") == ["tcp/127.0.0.1:7001"]
     assert get(c, "scouting/multicast/enabled") is False
     assert get(c, "transport/link/tx/lease") == 1500
-    assert get(build_config(SessionSettings(multicast_scouting=True)), "scouting/multicast/enabled")
-    assert get(build_config(SessionSettings()), "listen/endpoints") == []
+    assert get(
+        build_config(MeshConfig("m", None, multicast_scouting=True)), "scouting/multicast/enabled"
+    )
+    assert get(build_config(MeshConfig("m", None)), "listen/endpoints") == []
 
 
 def test_config_file_is_passed_through(tmp_path):
@@ -35,25 +43,27 @@ def test_config_file_is_passed_through(tmp_path):
         '  listen: { endpoints: ["tcp/127.0.0.1:7100"] },\n'
         "  transport: { link: { tx: { batch_size: 4096 } } },\n}"
     )
-    c = build_config(SessionSettings(config_file=str(path), lease_s=2))
+    c = build_config(MeshConfig("m", None, zenoh_config_file=str(path), lease_s=2))
     assert get(c, "listen/endpoints") == ["tcp/127.0.0.1:7100"]  # not overridden: none given
     assert get(c, "transport/link/tx/batch_size") == 4096
     assert get(c, "transport/link/tx/lease") == 2000
-    c2 = build_config(SessionSettings(config_file=str(path), listen=("tcp/127.0.0.1:7200",)))
+    c2 = build_config(
+        MeshConfig("m", None, zenoh_config_file=str(path), listen=("tcp/127.0.0.1:7200",))
+    )
     assert get(c2, "listen/endpoints") == ["tcp/127.0.0.1:7200"]
 
 
 def test_bad_settings_and_files_are_clear_errors(tmp_path):
     with pytest.raises(SessionError, match="mode"):
-        SessionSettings(mode="satellite")
+        MeshConfig("m", None, mode="satellite")
     with pytest.raises(SessionError, match="protocol"):
-        SessionSettings(connect=("127.0.0.1:7447",))
+        MeshConfig("m", None, connect=("127.0.0.1:7447",))
     with pytest.raises(SessionError, match="does not exist"):
-        build_config(SessionSettings(config_file=str(tmp_path / "missing.json5")))
+        build_config(MeshConfig("m", None, zenoh_config_file=str(tmp_path / "missing.json5")))
     bad = tmp_path / "bad.json5"
     bad.write_text("{ not json5")
     with pytest.raises(SessionError, match=r"bad\.json5"):
-        build_config(SessionSettings(config_file=str(bad)))
+        build_config(MeshConfig("m", None, zenoh_config_file=str(bad)))
 
 
 def test_key_space():

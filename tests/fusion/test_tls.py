@@ -11,7 +11,8 @@ import pytest
 from tests.fusion.procs import free_port
 from tests.fusion.test_mesh import cfg, until
 from tests.fusion.tls_certs import FleetCA, zenoh_tls_config
-from uavfleet.fusion.mesh import Mesh, MeshConfig
+from uavfleet.fusion.config import MeshConfig
+from uavfleet.fusion.mesh import Mesh
 
 pytestmark = pytest.mark.zenoh
 

@@ -13,6 +13,7 @@ import pytest
 from sim.mock_vehicle import MockVehicle, MockVehicleConfig
 from tests.onboard.conftest import export_random_policy, free_port, write_area
 from uavfleet.core import UavfleetError
+from uavfleet.fusion.config import MeshConfig
 from uavfleet.geo import Area
 from uavfleet.onboard.flightlog import read_flight_log
 from uavfleet.onboard.runner import FlyOptions, fly
@@ -28,13 +29,16 @@ def options(
         vehicle=f"udpin:127.0.0.1:{vport}",
         vehicle_id=i,
         num_agents=n,
-        mission="agenttest",
         area=str(area_path),
         policy=policy,
-        listen=[f"tcp/127.0.0.1:{mports[i]}"],
-        connect=[f"tcp/127.0.0.1:{p}" for p in mports[:i]],
+        mesh=MeshConfig(
+            "agenttest",
+            None,
+            listen=[f"tcp/127.0.0.1:{mports[i]}"],
+            connect=[f"tcp/127.0.0.1:{p}" for p in mports[:i]],
+            lease_s=2.0,
+        ),
         log_path=str(tmp_path / f"uav_{i}.jsonl"),
-        lease_s=2.0,
         agent={"wait_s": 0.5 / SCALE, "ready_timeout_s": 10.0, **agent},
         battery={"landing_s": 25.0 / SCALE},
     )
@@ -232,7 +236,8 @@ async def test_a_lost_vehicle_link_returns_the_vehicle_once_it_is_back(tmp_path)
 
 
 async def test_a_return_command_over_the_mesh_brings_the_vehicle_home(tmp_path):
-    from uavfleet.fusion.mesh import Mesh, MeshConfig
+    from uavfleet.fusion.config import MeshConfig
+    from uavfleet.fusion.mesh import Mesh
 
     path = write_area(tmp_path / "strip.json", ["." * 12, "." * 12], (1, 0))
     area = Area.from_file(path)

@@ -1,7 +1,8 @@
 """The map mesh: fusion maps shared peer to peer over Eclipse Zenoh (see docs/zenoh.md).
 
 ``codec`` (wire format), ``keys`` (key space, mission key files), ``claims`` (claim table),
-``session`` (asyncio bridge), ``mesh`` (the :class:`Mesh` node), ``daemon`` (router + store).
+``config`` (how a node joins: the one :class:`MeshConfig`), ``session`` (asyncio bridge),
+``mesh`` (the :class:`Mesh` node), ``daemon`` (router + store).
 """
 
 from uavfleet.fusion.claims import ClaimTable
@@ -15,9 +16,9 @@ from uavfleet.fusion.codec import (
     decode,
     encode,
 )
+from uavfleet.fusion.config import MeshConfig, MeshError, SessionError
 from uavfleet.fusion.keys import KeyFileError, MissionKeys, load_mission_key
-from uavfleet.fusion.mesh import Mesh, MeshConfig, MeshError, PeerInfo
-from uavfleet.fusion.session import SessionError, SessionSettings
+from uavfleet.fusion.mesh import Mesh, PeerInfo
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -33,7 +34,6 @@ __all__ = [
     "MissionKeys",
     "PeerInfo",
     "SessionError",
-    "SessionSettings",
     "VehicleState",
     "decode",
     "encode",

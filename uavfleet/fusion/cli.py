@@ -16,8 +16,9 @@ from uavfleet.core.errors import UavfleetError
 from uavfleet.core.fusion import FusionMap
 from uavfleet.fusion import codec
 from uavfleet.fusion.codec import DecodeError
+from uavfleet.fusion.config import MeshConfig, SessionError
 from uavfleet.fusion.keys import MissionKeys, load_mission_key
-from uavfleet.fusion.session import AsyncSession, SessionError, SessionSettings
+from uavfleet.fusion.session import AsyncSession
 
 READY_LINE = "mesh daemon ready"
 
@@ -96,16 +97,20 @@ async def _daemon(args: argparse.Namespace, key: bytes | None) -> int:
     from uavfleet.fusion.daemon import DaemonConfig, run_daemon
 
     config = DaemonConfig(
-        mission=args.mission,
+        mesh=MeshConfig(
+            mission=args.mission,
+            vehicle_id=None,
+            listen=tuple(args.listen or ("tcp/127.0.0.1:7447",)),
+            connect=tuple(args.connect),
+            key=key,
+            lease_s=args.lease_s,
+            mode="router",
+            zenoh_config_file=args.zenoh_config,
+            multicast_scouting=args.multicast_scouting,
+            snapshot_period_s=args.snapshot_period_s,
+        ),
         store=args.store,
-        listen=tuple(args.listen or ("tcp/127.0.0.1:7447",)),
-        connect=tuple(args.connect),
-        key=key,
-        lease_s=args.lease_s,
-        zenoh_config_file=args.zenoh_config,
-        multicast_scouting=args.multicast_scouting,
         persist_period_s=args.persist_period_s,
-        snapshot_period_s=args.snapshot_period_s,
     )
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
@@ -122,11 +127,13 @@ async def _daemon(args: argparse.Namespace, key: bytes | None) -> int:
 
 async def _status(args: argparse.Namespace, key: bytes | None) -> int:
     keys = MissionKeys(args.mission)
-    settings = SessionSettings(
+    settings = MeshConfig(
+        mission=args.mission,
+        vehicle_id=None,
         mode="client",
         connect=tuple(args.connect),
         lease_s=args.lease_s,
-        config_file=args.zenoh_config,
+        zenoh_config_file=args.zenoh_config,
         connect_timeout_s=args.timeout,
     )
     try:
@@ -172,7 +179,8 @@ async def _return(args: argparse.Namespace, key: bytes | None) -> int:
     """Send RETURN until every targeted vehicle reports a returning (or landed) phase, or the
     timeout; exit 0 when all did, 1 when some did not (they are named)."""
     from uavfleet.core.observation import Phase
-    from uavfleet.fusion.mesh import Mesh, MeshConfig, MeshError
+    from uavfleet.fusion.config import MeshError
+    from uavfleet.fusion.mesh import Mesh
 
     config = MeshConfig(
         mission=args.mission,

@@ -15,13 +15,14 @@ import asyncio
 import contextlib
 import logging
 import os
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.fusion import FusionMap, FusionMapError
-from uavfleet.fusion.mesh import Mesh, MeshConfig
+from uavfleet.fusion.config import MeshConfig, MeshError
+from uavfleet.fusion.mesh import Mesh
 
 log = logging.getLogger(__name__)
 
@@ -62,30 +63,18 @@ class MapStore:
 
 @dataclass(frozen=True, slots=True)
 class DaemonConfig:
-    mission: str
-    store: Path
-    listen: Sequence[str] = ("tcp/127.0.0.1:7447",)
-    connect: Sequence[str] = ()
-    key: bytes | None = field(default=None, repr=False)
-    lease_s: float = 3.0
-    zenoh_config_file: str | None = None
-    multicast_scouting: bool = False
-    persist_period_s: float = 1.0
-    snapshot_period_s: float = 2.0
+    """The daemon: its node of the mesh (a router, no vehicle id) and where it keeps the map."""
 
-    def mesh_config(self) -> MeshConfig:
-        return MeshConfig(
-            mission=self.mission,
-            vehicle_id=None,
-            listen=self.listen,
-            connect=self.connect,
-            key=self.key,
-            lease_s=self.lease_s,
-            mode="router",
-            zenoh_config_file=self.zenoh_config_file,
-            multicast_scouting=self.multicast_scouting,
-            snapshot_period_s=self.snapshot_period_s,
-        )
+    mesh: MeshConfig
+    store: Path
+    persist_period_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.mesh.mode != "router" or self.mesh.vehicle_id is not None:
+            raise MeshError(
+                "the map-sharing daemon is a router without a vehicle id "
+                f"(got mode {self.mesh.mode!r}, vehicle id {self.mesh.vehicle_id})"
+            )
 
 
 async def run_daemon(
@@ -95,11 +84,11 @@ async def run_daemon(
 ) -> Mesh:
     """Serve until ``stop`` is set, then persist a last time and close; returns the closed mesh
     (its counters and map stay readable)."""
-    store = MapStore(config.store, config.mission)
+    store = MapStore(config.store, config.mesh.mission)
     initial = store.load()
     if initial is not None:
         log.info("loaded stored map %s", store.path, extra={"event": {"cells": initial.shape}})
-    mesh = await Mesh.open(config.mesh_config(), initial=initial)
+    mesh = await Mesh.open(config.mesh, initial=initial)
     saved = mesh.version if initial is not None else -1
     try:
         if on_ready is not None:

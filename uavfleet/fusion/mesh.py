@@ -22,12 +22,11 @@ import contextlib
 import logging
 import time
 from collections.abc import Callable, Generator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import zenoh
 
-from uavfleet.core.errors import UavfleetError
 from uavfleet.core.fusion import FusionMap
 from uavfleet.core.grid import Cell, in_bounds
 from uavfleet.fusion import codec
@@ -42,81 +41,14 @@ from uavfleet.fusion.codec import (
     Message,
     VehicleState,
 )
+from uavfleet.fusion.config import MeshConfig, MeshError
 from uavfleet.fusion.keys import MissionKeys
 from uavfleet.fusion.merge import apply_delta, would_change
-from uavfleet.fusion.session import AsyncSession, SessionSettings
+from uavfleet.fusion.session import AsyncSession
 
 log = logging.getLogger(__name__)
 
 _DROP_LOG_PERIOD_S = 5.0
-
-
-class MeshError(UavfleetError):
-    """A mesh used or configured the wrong way."""
-
-
-@dataclass(frozen=True, slots=True)
-class MeshConfig:
-    """How one node joins the mesh of one mission."""
-
-    mission: str
-    """Mission name; the key space is ``uavfleet/<mission>/``."""
-    vehicle_id: int | None
-    """This vehicle's id (its row of the visit counters); None for a daemon or tool."""
-    num_agents: int | None = None
-    """Vehicles in the mission (rows of the visit counters); None: learn it from the mesh."""
-    shape: tuple[int, int] | None = None
-    """Grid (rows, cols); None: learn it from the mesh (observers only)."""
-    listen: Sequence[str] = ()
-    """Zenoh endpoints to listen on, e.g. ``tcp/127.0.0.1:7447``."""
-    connect: Sequence[str] = ()
-    """Zenoh endpoints to connect to (a local daemon, or other vehicles)."""
-    key: bytes | None = field(default=None, repr=False)
-    """Mission key: messages are signed, and unsigned or wrongly signed ones rejected."""
-    lease_s: float = 3.0
-    """Zenoh link lease: bounds how fast a silent node is declared gone (set it fleet-wide)."""
-    mode: str = "peer"
-    """Zenoh mode: peer, router (the daemon) or client."""
-    zenoh_config_file: str | None = None
-    """A Zenoh JSON5 config file passed through (TLS endpoints, ACLs)."""
-    multicast_scouting: bool = False
-    """Find other nodes by multicast instead of explicit endpoints only."""
-    snapshot_period_s: float = 2.0
-    """Push the full map this often as a backstop (it is also pushed whenever a member joins)."""
-    query_timeout_s: float = 1.0
-    """How long the snapshot query on start waits for replies."""
-    connect_timeout_s: float | None = None
-    """Fail the open if nothing answers on ``connect`` this fast; None: peers and routers keep
-    trying in the background, a client (which needs its router up) gives up after 10 s."""
-
-    def __post_init__(self) -> None:
-        codec.check_mission(self.mission)
-        object.__setattr__(self, "listen", tuple(self.listen))
-        object.__setattr__(self, "connect", tuple(self.connect))
-        if self.vehicle_id is not None:
-            if self.num_agents is None or self.shape is None:
-                raise MeshError("a vehicle node needs num_agents and shape")
-            if not 0 <= self.vehicle_id < self.num_agents:
-                raise MeshError(f"vehicle id {self.vehicle_id} not in 0..{self.num_agents - 1}")
-        if self.num_agents is not None and not 1 <= self.num_agents <= 255:
-            raise MeshError(f"num_agents {self.num_agents} not in 1..255")
-        if self.shape is not None and not all(0 < n < codec.NO_CELL for n in self.shape):
-            raise MeshError(f"grid shape {self.shape} out of range")
-        if self.key is not None and len(self.key) < 16:
-            raise MeshError("a mission key needs at least 16 bytes")
-        if not self.snapshot_period_s > 0:
-            raise MeshError("snapshot_period_s must be positive")
-
-    def session_settings(self) -> SessionSettings:
-        return SessionSettings(
-            mode=self.mode,
-            listen=tuple(self.listen),
-            connect=tuple(self.connect),
-            lease_s=self.lease_s,
-            multicast_scouting=self.multicast_scouting,
-            config_file=self.zenoh_config_file,
-            connect_timeout_s=self.connect_timeout_s,
-        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -206,7 +138,7 @@ class Mesh:
 
     @classmethod
     async def _start(cls, config: MeshConfig, initial: FusionMap | None) -> Mesh:
-        session = await AsyncSession.open(config.session_settings())
+        session = await AsyncSession.open(config)
         try:
             mesh = cls(config, session, initial)
             mesh._declare()

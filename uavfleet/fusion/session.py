@@ -18,58 +18,17 @@ from typing import Any
 
 import zenoh
 
-from uavfleet.core.errors import UavfleetError
+from uavfleet.fusion.config import MeshConfig, SessionError
 
 log = logging.getLogger(__name__)
 
-MODES = ("peer", "router", "client")
 CLIENT_CONNECT_TIMEOUT_S = 10.0
 
 
-class SessionError(UavfleetError):
-    """The Zenoh session could not be configured or opened."""
-
-
-@dataclass(frozen=True, slots=True)
-class SessionSettings:
-    """How to open one Zenoh session."""
-
-    mode: str = "peer"
-    """peer, router or client."""
-    listen: tuple[str, ...] = ()
-    """Endpoints to listen on, e.g. ``tcp/127.0.0.1:7447``; none: a client-like peer."""
-    connect: tuple[str, ...] = ()
-    """Endpoints to connect to (retried in the background until they answer)."""
-    lease_s: float = 3.0
-    """Link lease: a silent (frozen, out-of-range) node is declared gone after this long."""
-    multicast_scouting: bool = False
-    """Find peers by UDP multicast; off by default (explicit endpoints only)."""
-    connect_retry_s: float = 0.25
-    """Longest pause between retries of a lost connect endpoint (bounds partition healing)."""
-    connect_timeout_s: float | None = None
-    """None: a peer or router opens at once and keeps connecting in the background; a client
-    (which cannot open without a router) waits CLIENT_CONNECT_TIMEOUT_S. A number: the open fails
-    if the connect endpoints do not answer in time."""
-    config_file: str | None = None
-    """A Zenoh JSON5 config file, loaded first and passed through untouched (TLS, ACLs, ...);
-    the explicit settings above are applied on top only where given."""
-
-    def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise SessionError(f"zenoh mode {self.mode!r} is not one of {', '.join(MODES)}")
-        if not self.lease_s > 0:
-            raise SessionError(f"lease must be positive, got {self.lease_s} s")
-        for endpoint in (*self.listen, *self.connect):
-            if "/" not in endpoint:
-                raise SessionError(
-                    f"zenoh endpoint {endpoint!r} needs a protocol, e.g. tcp/127.0.0.1:7447"
-                )
-
-
-def build_config(settings: SessionSettings) -> zenoh.Config:
-    """A ``zenoh.Config`` from the settings (JSON5 values, as ``insert_json5`` wants them)."""
-    if settings.config_file is not None:
-        path = Path(settings.config_file)
+def build_config(settings: MeshConfig) -> zenoh.Config:
+    """A ``zenoh.Config`` from a node's mesh config (JSON5 values, as ``insert_json5`` wants)."""
+    if settings.zenoh_config_file is not None:
+        path = Path(settings.zenoh_config_file)
         if not path.is_file():
             raise SessionError(f"zenoh config file {path} does not exist")
         try:
@@ -97,9 +56,9 @@ def build_config(settings: SessionSettings) -> zenoh.Config:
             "period_increase_factor": 2.0,
         },
     }
-    if settings.listen or settings.config_file is None:
+    if settings.listen or settings.zenoh_config_file is None:
         entries["listen/endpoints"] = list(settings.listen)
-    if settings.connect or settings.config_file is None:
+    if settings.connect or settings.zenoh_config_file is None:
         entries["connect/endpoints"] = list(settings.connect)
     for key, value in entries.items():
         try:
@@ -132,7 +91,7 @@ class AsyncSession:
         self.closed = False
 
     @classmethod
-    async def open(cls, settings: SessionSettings) -> AsyncSession:
+    async def open(cls, settings: MeshConfig) -> AsyncSession:
         config = build_config(settings)
         loop = asyncio.get_running_loop()
         try:

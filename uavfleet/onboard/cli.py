@@ -72,6 +72,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def options_from(args: argparse.Namespace) -> object:
+    from uavfleet.fusion.config import MeshConfig
     from uavfleet.onboard.runner import FlyOptions
 
     if not 0 <= args.vehicle_id < args.uavs:
@@ -95,15 +96,17 @@ def options_from(args: argparse.Namespace) -> object:
         vehicle=args.vehicle,
         vehicle_id=args.vehicle_id,
         num_agents=args.uavs,
-        mission=args.mission,
         area=args.area,
         policy=args.policy,
-        listen=args.listen,
-        connect=args.connect,
-        mesh_daemon=args.mesh_daemon,
-        mesh_key=key,
-        lease_s=args.lease_s,
-        zenoh_config=args.zenoh_config,
+        mesh=MeshConfig(
+            mission=args.mission,
+            vehicle_id=None,
+            listen=args.listen,
+            connect=[*args.connect, *([args.mesh_daemon] if args.mesh_daemon else [])],
+            key=key,
+            lease_s=args.lease_s,
+            zenoh_config_file=args.zenoh_config,
+        ),
         log_path=args.log_path,
         signing_key=signing,
         source_system=args.source_system,

@@ -8,10 +8,11 @@ and runs :class:`uavfleet.onboard.agent.Agent` until the vehicle has landed.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from uavfleet.onboard.agent import Agent, AgentConfig, FlightSummary
 from uavfleet.onboard.area_grid import AgentGrid, make_grid
@@ -19,6 +20,9 @@ from uavfleet.onboard.battery import BatteryConfig, BatteryMonitor
 from uavfleet.onboard.decide import Decider, frontier_fallback
 from uavfleet.onboard.flightlog import FlightLog
 from uavfleet.onboard.policy_source import LoadedPolicy, load_policy
+
+if TYPE_CHECKING:  # importing uavfleet.fusion loads zenoh: only fly() needs it
+    from uavfleet.fusion.config import MeshConfig
 
 log = logging.getLogger(__name__)
 
@@ -31,18 +35,13 @@ class FlyOptions:
     """MAVLink endpoint of the vehicle, e.g. ``udpin:127.0.0.1:14550``."""
     vehicle_id: int
     num_agents: int
-    mission: str
     area: str
     """Area file (origin JSON or GeoJSON)."""
     policy: str
     """Policy folder or ``baseline:NAME``."""
-    listen: Sequence[str] = ()
-    connect: Sequence[str] = ()
-    mesh_daemon: str | None = None
-    """Zenoh endpoint of the local map-sharing daemon (added to ``connect``)."""
-    mesh_key: bytes | None = None
-    lease_s: float = 3.0
-    zenoh_config: str | None = None
+    mesh: MeshConfig
+    """How this vehicle joins the map mesh (mission, endpoints, key, lease); :func:`fly` fills in
+    its vehicle id, the fleet size and the area's grid shape."""
     log_path: str | None = None
     signing_key: bytes | None = None
     source_system: int = 254
@@ -70,7 +69,7 @@ def prepare_grid(area_path: str, loaded: LoadedPolicy) -> tuple[object, AgentGri
 async def fly(options: FlyOptions) -> FlightSummary:
     """Fly one vehicle's whole mission; raises a :class:`UavfleetError` with a one-line reason
     for anything foreseeable."""
-    from uavfleet.fusion.mesh import Mesh, MeshConfig
+    from uavfleet.fusion.mesh import Mesh
     from uavfleet.mavlink import Vehicle
 
     loaded = load_policy(options.policy)
@@ -81,24 +80,18 @@ async def fly(options: FlyOptions) -> FlightSummary:
         endpoint=options.vehicle,
         **options.agent,  # type: ignore[arg-type]
     )
-    connect = [*options.connect, *([options.mesh_daemon] if options.mesh_daemon else [])]
-    mesh_cfg = MeshConfig(
-        mission=options.mission,
+    mesh_cfg = dataclasses.replace(
+        options.mesh,
         vehicle_id=options.vehicle_id,
         num_agents=options.num_agents,
         shape=grid.area_shape,
-        listen=list(options.listen),
-        connect=connect,
-        key=options.mesh_key,
-        lease_s=options.lease_s,
-        zenoh_config_file=options.zenoh_config,
     )
     decider = Decider(grid, loaded.policy, frontier_fallback(options.patience), options.num_agents)
     battery = BatteryMonitor(BatteryConfig(**options.battery))
     with FlightLog(options.log_path, options.vehicle_id) as flog:
         flog.write(
             "start",
-            mission=options.mission,
+            mission=mesh_cfg.mission,
             area=str(Path(options.area)),
             area_shape=grid.area_shape,
             grid=grid.grid_shape,
