@@ -217,3 +217,21 @@ def test_the_daemon_takes_the_same_config_as_a_router_observer(tmp_path):
         DaemonConfig(MeshConfig("m", None), tmp_path)  # a peer
     with pytest.raises(MeshError, match="vehicle id"):
         DaemonConfig(MeshConfig("m", 0, 3, SHAPE, mode="router"), tmp_path)
+
+
+async def test_query_info_returns_each_nodes_view_and_drops_a_wrong_key():
+    port = free_port()
+    a, b = await pair(port)
+    stranger = await Mesh.open(cfg(2, port, key=bytes(range(32))))
+    try:
+        b.publish_state(VehicleState(1, Cell(2, 2), None, 1, "GUIDED", 70.0, 0))
+        await until(lambda: 1 in a.peers and a.counters["dropped"] > 0)  # the stranger is heard
+        before = a.counters["dropped_auth"]
+        infos = await a.query_info(1.0)
+        assert [i["node"] for i in infos] == ["v1"]  # not a's own, not the stranger's
+        assert infos[0]["vehicle_id"] == 1 and "0" in infos[0]["vehicles"]  # b sees a
+        assert a.counters["dropped_auth"] > before  # the stranger's reply, counted
+    finally:
+        await stranger.close()
+        await b.close()
+        await a.close()

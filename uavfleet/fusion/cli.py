@@ -15,9 +15,9 @@ from typing import Any
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.fusion import FusionMap
 from uavfleet.fusion import codec
-from uavfleet.fusion.codec import DecodeError
 from uavfleet.fusion.config import MeshConfig, SessionError
 from uavfleet.fusion.keys import MissionKeys, load_mission_key
+from uavfleet.fusion.query import query_bodies
 from uavfleet.fusion.session import AsyncSession
 
 READY_LINE = "mesh daemon ready"
@@ -147,11 +147,11 @@ async def _status(args: argparse.Namespace, key: bytes | None) -> int:
         await asyncio.sleep(min(0.2, args.timeout / 4))  # let declarations propagate
         alive = await session.liveliness_get(keys.alive("**"), args.timeout)
         daemons = await session.liveliness_get(keys.daemon("**"), args.timeout)
-        infos, bad_infos = _decoded(
-            await session.get(keys.info(), args.timeout), dict, args.mission, key
+        infos, bad_infos = await query_bodies(
+            session, keys.info(), dict, args.mission, key, args.timeout
         )
-        snapshots, bad_snapshots = _decoded(
-            await session.get(keys.snapshot(), args.timeout), FusionMap, args.mission, key
+        snapshots, bad_snapshots = await query_bodies(
+            session, keys.snapshot(), FusionMap, args.mission, key, args.timeout
         )
         rejected = bad_infos + bad_snapshots
     finally:
@@ -241,23 +241,6 @@ async def _return(args: argparse.Namespace, key: bytes | None) -> int:
         )
         return 1
     return 0
-
-
-def _decoded(
-    replies: list[tuple[str, bytes]], kind: type, mission: str, key: bytes | None
-) -> tuple[list[Any], int]:
-    """The bodies of type ``kind`` among query replies, and how many replies failed to decode."""
-    bodies: list[Any] = []
-    rejected = 0
-    for _key, payload in replies:
-        try:
-            msg = codec.decode(payload, mission, key)
-        except DecodeError:
-            rejected += 1
-            continue
-        if isinstance(msg.body, kind):
-            bodies.append(msg.body)
-    return bodies, rejected
 
 
 def _report(

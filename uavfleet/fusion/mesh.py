@@ -44,6 +44,7 @@ from uavfleet.fusion.codec import (
 from uavfleet.fusion.config import MeshConfig, MeshError
 from uavfleet.fusion.keys import MissionKeys
 from uavfleet.fusion.merge import apply_delta, would_change
+from uavfleet.fusion.query import query_bodies
 from uavfleet.fusion.session import AsyncSession
 
 log = logging.getLogger(__name__)
@@ -521,13 +522,13 @@ class Mesh:
 
     async def query_info(self, timeout_s: float) -> list[dict[str, Any]]:
         """Every node's :meth:`info`, from its ``info/<node>`` queryable."""
-        out = []
-        for key, payload in await self._session.get(self.keys.info(), timeout_s):
-            try:
-                msg = codec.decode(payload, self.config.mission, self.config.key)
-            except DecodeError as exc:
-                self._drop(exc.reason, key, str(exc))
-                continue
-            if isinstance(msg.body, dict):
-                out.append(msg.body)
-        return out
+        infos, _rejected = await query_bodies(
+            self._session,
+            self.keys.info(),
+            dict,
+            self.config.mission,
+            self.config.key,
+            timeout_s,
+            on_reject=lambda key, exc: self._drop(exc.reason, key, str(exc)),
+        )
+        return infos
