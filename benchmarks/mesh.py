@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import socket
 import sys
 import tempfile
 import time
@@ -28,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from uavfleet.core.fusion import FusionMap  # noqa: E402
+from uavfleet.core.ports import free_port  # noqa: E402
 from uavfleet.fusion import codec  # noqa: E402
 from uavfleet.fusion.codec import Delta, delta_cells  # noqa: E402
 from uavfleet.fusion.config import MeshConfig  # noqa: E402
@@ -35,12 +35,6 @@ from uavfleet.fusion.mesh import Mesh  # noqa: E402
 
 KEY = bytes(range(32))
 MISSION = "bench"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def ep(port: int) -> str:

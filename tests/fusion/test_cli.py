@@ -9,8 +9,9 @@ import time
 
 import pytest
 
-from tests.fusion.procs import ROOT, Daemon, Node, endpoint, free_port
+from tests.fusion.procs import ROOT, Daemon, Node, endpoint
 from uavfleet.core.fusion import FusionMap
+from uavfleet.core.ports import free_port
 
 pytestmark = pytest.mark.zenoh
 

@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.fusion.procs import Daemon, Node, Proc, endpoint, free_port
+from tests.fusion.procs import Daemon, Node, Proc, endpoint
 from uavfleet.core.fusion import FusionMap
+from uavfleet.core.ports import free_port
 
 pytestmark = pytest.mark.zenoh
 

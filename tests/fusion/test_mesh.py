@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 import zenoh
 
-from tests.fusion.procs import endpoint, free_port
+from tests.fusion.procs import endpoint
 from uavfleet.core.fusion import FusionMap
 from uavfleet.core.grid import Cell
+from uavfleet.core.ports import free_port
 from uavfleet.fusion import codec
 from uavfleet.fusion.codec import Claim, Delta, VehicleState, delta_cells
 from uavfleet.fusion.config import MeshConfig, MeshError

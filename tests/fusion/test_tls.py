@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from tests.fusion.procs import free_port
 from tests.fusion.test_mesh import cfg, until
 from tests.fusion.tls_certs import FleetCA, zenoh_tls_config
+from uavfleet.core.ports import free_port
 from uavfleet.fusion.config import MeshConfig
 from uavfleet.fusion.mesh import Mesh
 

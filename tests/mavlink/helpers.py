@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import socket
 from collections.abc import AsyncIterator
 from typing import Any
 
@@ -56,10 +55,3 @@ def offset(vehicle: Vehicle, east_m: float, north_m: float) -> tuple[float, floa
     home = vehicle.telemetry.home
     assert home is not None
     return LocalFrame(home.lat_deg, home.lon_deg).to_latlon(east_m, north_m)
-
-
-def free_udp_port() -> int:
-    """A port free right now (for third-party programs that cannot bind port 0 and report it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])

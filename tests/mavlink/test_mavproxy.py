@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import re
+import socket
 import sys
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -15,7 +16,8 @@ from pathlib import Path
 import pytest
 
 from sim.mock_vehicle import MockVehicle, MockVehicleConfig
-from tests.mavlink.helpers import fly_up, free_udp_port, offset
+from tests.mavlink.helpers import fly_up, offset
+from uavfleet.core.ports import free_port
 from uavfleet.mavlink import Vehicle, ground_distance_m
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
@@ -95,7 +97,7 @@ async def mavproxy(tmp_path: Path, *args: str) -> AsyncIterator[MavProxy]:
 
 
 async def test_mavproxy_sees_the_mock_and_its_commands_are_accepted(tmp_path):
-    port = free_udp_port()
+    port = free_port(socket.SOCK_DGRAM)
     async with mavproxy(tmp_path, f"--master=udpin:127.0.0.1:{port}", "--nowait") as mp:
         config = MockVehicleConfig(sysid=1, out=f"udpout:127.0.0.1:{port}", time_scale=2.0)
         async with MockVehicle(config) as mock:
@@ -126,7 +128,7 @@ async def test_mavproxy_sees_the_mock_and_its_commands_are_accepted(tmp_path):
 
 
 async def test_vehicle_flies_the_mock_through_mavproxy_as_a_router(tmp_path):
-    port = free_udp_port()
+    port = free_port(socket.SOCK_DGRAM)
     async with Vehicle.connect(
         "udpin:127.0.0.1:0", source_system=254, source_component=191, command_timeout_s=1.0
     ) as v:

@@ -11,8 +11,9 @@ import sys
 import pytest
 
 from sim.mock_vehicle import MockVehicle, MockVehicleConfig
-from tests.onboard.conftest import export_random_policy, free_port, write_area
+from tests.onboard.conftest import export_random_policy, write_area
 from uavfleet.core import UavfleetError
+from uavfleet.core.ports import free_port
 from uavfleet.fusion.config import MeshConfig
 from uavfleet.geo import Area
 from uavfleet.onboard.flightlog import read_flight_log
@@ -49,7 +50,7 @@ async def fly_fleet(
 ):
     area = Area.from_file(area_path)
     starts = area.to_scenario(num_agents=n).starts
-    vports = [free_port() for _ in range(n)]
+    vports = [free_port(socket.SOCK_DGRAM) for _ in range(n)]
     mports = [free_port(socket.SOCK_STREAM) for _ in range(n)]
     mocks = []
     for i in range(n):
@@ -135,7 +136,9 @@ async def test_a_low_battery_vehicle_returns_home_early(tmp_path):
 
 
 async def test_no_heartbeat_is_a_one_line_error(small_area, tmp_path):
-    opts = options(small_area, 0, 1, free_port(), [free_port(socket.SOCK_STREAM)], tmp_path)
+    opts = options(
+        small_area, 0, 1, free_port(socket.SOCK_DGRAM), [free_port(socket.SOCK_STREAM)], tmp_path
+    )
     opts = FlyOptions(**{**opts.__dict__, "agent": {"ready_timeout_s": 1.0}})
     with pytest.raises(UavfleetError, match=r"no heartbeat from udpin:127\.0\.0\.1:\d+ within 1 s"):
         await fly(opts)
@@ -241,7 +244,7 @@ async def test_a_return_command_over_the_mesh_brings_the_vehicle_home(tmp_path):
 
     path = write_area(tmp_path / "strip.json", ["." * 12, "." * 12], (1, 0))
     area = Area.from_file(path)
-    vport, mport = free_port(), free_port(socket.SOCK_STREAM)
+    vport, mport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     lat, lon = area.cell_to_latlon(area.base_cell)
     mock = MockVehicle(
         MockVehicleConfig(home=(lat, lon, 584.0), out=f"udpout:127.0.0.1:{vport}", time_scale=SCALE)
@@ -278,7 +281,7 @@ def test_sigterm_mid_flight_hands_the_vehicle_to_its_return_to_launch(tmp_path):
 
     path = write_area(tmp_path / "strip.json", ["." * 12, "." * 12], (1, 0))
     area = Area.from_file(path)
-    vport = free_port()
+    vport = free_port(socket.SOCK_DGRAM)
     lat, lon = area.cell_to_latlon(area.base_cell)
     log = tmp_path / "uav_0.jsonl"
     mock = subprocess.Popen(

@@ -1,11 +1,10 @@
 import json
-import socket
 
 import pytest
 
 from tests.onboard.conftest import write_area
 from uavfleet.geo import Area
-from uavfleet.onboard.demo import DemoError, Fault, free_ports, parse_faults
+from uavfleet.onboard.demo import DemoError, Fault, parse_faults
 from uavfleet.onboard.flightlog import FlightLog
 from uavfleet.onboard.report import mission_summary, read_vehicle_log, write_outputs
 
@@ -24,13 +23,6 @@ def test_faults_parse_and_bad_ones_name_the_forms():
         parse_faults(["crash:3@1"], 3)
     with pytest.raises(DemoError, match="probability"):
         parse_faults(["loss:1.5"], 3)
-
-
-def test_free_ports_are_distinct_and_bindable():
-    ports = free_ports(5, socket.SOCK_DGRAM)
-    assert len(set(ports)) == 5
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", ports[0]))
 
 
 def fake_mission(tmp_path, area):

@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from uavfleet.core import UavfleetError
+from uavfleet.core.ports import free_ports
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_AREA = REPO_ROOT / "examples" / "areas" / "demo-field.json"
@@ -104,21 +105,6 @@ def parse_faults(items: Sequence[str], num_uavs: int) -> list[Fault]:
 
 
 # ----------------------------------------------------------------------------- processes
-
-
-def free_ports(count: int, kind: int) -> list[int]:
-    """``count`` distinct ports the kernel reports free on 127.0.0.1 (all held open until every
-    one is chosen, so none is handed out twice)."""
-    socks = []
-    try:
-        for _ in range(count):
-            s = socket.socket(socket.AF_INET, kind)
-            s.bind(("127.0.0.1", 0))
-            socks.append(s)
-        return [int(s.getsockname()[1]) for s in socks]
-    finally:
-        for s in socks:
-            s.close()
 
 
 @dataclass
