@@ -98,11 +98,7 @@ class FaultyLink:
     def receive(self, msg: Message, deliver: Callable[[Message], None]) -> None:
         """Pass one incoming message to ``deliver`` unless a fault eats it (or late)."""
         faults = self._faults
-        if self._blocked():
-            self._counters["dropped_in"] += 1
-            return
-        if faults.loss_in > 0 and self._rng.random() < faults.loss_in:
-            self._counters["dropped_in"] += 1
+        if self._dropped(faults.loss_in, "dropped_in"):
             return
         if faults.latency_ms > 0:
             self._later(faults.latency_ms / 1000.0, deliver, msg)
@@ -112,11 +108,7 @@ class FaultyLink:
     def send(self, msg: Message) -> None:
         """Send one message unless a fault eats it (or late)."""
         faults = self._faults
-        if self._blocked():
-            self._counters["dropped_out"] += 1
-            return
-        if faults.loss_out > 0 and self._rng.random() < faults.loss_out:
-            self._counters["dropped_out"] += 1
+        if self._dropped(faults.loss_out, "dropped_out"):
             return
         if faults.latency_ms > 0:
             # Pack now so the frame carries the sequence number of its sending time.
@@ -124,6 +116,13 @@ class FaultyLink:
             self._later(faults.latency_ms / 1000.0, self.link.send_bytes, data)
         else:
             self.link.send(msg)
+
+    def _dropped(self, loss: float, counter: str) -> bool:
+        """Silenced, or lost with probability ``loss`` (no draw when silenced or lossless)."""
+        if self._blocked() or (loss > 0 and self._rng.random() < loss):
+            self._counters[counter] += 1
+            return True
+        return False
 
     def cancel_pending(self) -> None:
         """Drop every delayed message still in flight."""

@@ -25,24 +25,18 @@ def on_mission_request_list(v: MockVehicle, msg: Message) -> None:
 
 
 def on_mission_clear_all(v: MockVehicle, msg: Message) -> None:
-    v.emit(
-        v.link.mav.mission_ack_encode(
-            msg.get_srcSystem(),
-            msg.get_srcComponent(),
-            M.MAV_MISSION_ACCEPTED,
-            getattr(msg, "mission_type", 0),
-        )
-    )
+    _mission_ack(v, msg, M.MAV_MISSION_ACCEPTED)
 
 
 def on_mission_count(v: MockVehicle, msg: Message) -> None:
     # Uploading missions is not simulated: say so, as a vehicle without mission storage would.
+    _mission_ack(v, msg, M.MAV_MISSION_UNSUPPORTED)
+
+
+def _mission_ack(v: MockVehicle, msg: Message, result: int) -> None:
     v.emit(
         v.link.mav.mission_ack_encode(
-            msg.get_srcSystem(),
-            msg.get_srcComponent(),
-            M.MAV_MISSION_UNSUPPORTED,
-            getattr(msg, "mission_type", 0),
+            msg.get_srcSystem(), msg.get_srcComponent(), result, getattr(msg, "mission_type", 0)
         )
     )
 
