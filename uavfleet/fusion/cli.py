@@ -93,19 +93,29 @@ def run(args: argparse.Namespace) -> int:
     return asyncio.run(_daemon(args, key))
 
 
+def _node(args: argparse.Namespace, key: bytes | None, mode: str, **fields: Any) -> MeshConfig:
+    """This command's node of the mission's mesh (a router or a client, never a vehicle)."""
+    return MeshConfig(
+        mission=args.mission,
+        vehicle_id=None,
+        connect=tuple(args.connect),
+        key=key,
+        lease_s=args.lease_s,
+        mode=mode,
+        zenoh_config_file=args.zenoh_config,
+        **fields,
+    )
+
+
 async def _daemon(args: argparse.Namespace, key: bytes | None) -> int:
     from uavfleet.fusion.daemon import DaemonConfig, run_daemon
 
     config = DaemonConfig(
-        mesh=MeshConfig(
-            mission=args.mission,
-            vehicle_id=None,
+        mesh=_node(
+            args,
+            key,
+            "router",
             listen=tuple(args.listen or ("tcp/127.0.0.1:7447",)),
-            connect=tuple(args.connect),
-            key=key,
-            lease_s=args.lease_s,
-            mode="router",
-            zenoh_config_file=args.zenoh_config,
             multicast_scouting=args.multicast_scouting,
             snapshot_period_s=args.snapshot_period_s,
         ),
@@ -127,15 +137,7 @@ async def _daemon(args: argparse.Namespace, key: bytes | None) -> int:
 
 async def _status(args: argparse.Namespace, key: bytes | None) -> int:
     keys = MissionKeys(args.mission)
-    settings = MeshConfig(
-        mission=args.mission,
-        vehicle_id=None,
-        mode="client",
-        connect=tuple(args.connect),
-        lease_s=args.lease_s,
-        zenoh_config_file=args.zenoh_config,
-        connect_timeout_s=args.timeout,
-    )
+    settings = _node(args, key, "client", connect_timeout_s=args.timeout)
     try:
         session = await AsyncSession.open(settings)
     except SessionError as exc:
@@ -182,14 +184,10 @@ async def _return(args: argparse.Namespace, key: bytes | None) -> int:
     from uavfleet.fusion.config import MeshError
     from uavfleet.fusion.mesh import Mesh
 
-    config = MeshConfig(
-        mission=args.mission,
-        vehicle_id=None,
-        connect=tuple(args.connect),
-        key=key,
-        lease_s=args.lease_s,
-        mode="client",
-        zenoh_config_file=args.zenoh_config,
+    config = _node(
+        args,
+        key,
+        "client",
         connect_timeout_s=args.timeout,
         query_timeout_s=min(1.0, args.timeout / 4),
     )
