@@ -11,6 +11,7 @@ import torch
 
 from uavfleet.cli import main
 from uavfleet.onboard.runtime import PolicyRuntime
+from uavfleet.train.checkpoint import load_checkpoint_file
 from uavfleet.train.config import from_dict
 from uavfleet.train.metrics import read_metrics
 from uavfleet.train.ppo import Trainer, TrainError, train
@@ -92,20 +93,20 @@ def test_resume_continues_exactly(tmp_path, tiny_config):
     assert len(a) == len(b) == 4
     for key in ("losses/value_loss", "losses/policy_loss", "coverage/live", "global_step"):
         assert [r[key] for r in a] == pytest.approx([r[key] for r in b], rel=1e-5), key
-    sa = torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=False)["nets"]
-    sb = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["nets"]
+    sa = load_checkpoint_file(tmp_path / "a" / "checkpoint.pt")["nets"]
+    sb = load_checkpoint_file(tmp_path / "b" / "checkpoint.pt")["nets"]
     for name in sa:
         torch.testing.assert_close(sa[name], sb[name])
 
 
-def test_resume_survives_an_environment_that_no_longer_unpickles(tmp_path, tiny_config, caplog):
-    # A checkpoint written before a change to the simulator's classes: the pickled env fails to
-    # load; the nets, optimizer and counters still resume, on freshly seeded episodes.
+def test_resume_survives_an_environment_that_no_longer_fits(tmp_path, tiny_config, caplog):
+    # A checkpoint written before a change to the simulator's classes: the env names a class
+    # that is gone; the nets, optimizer and counters still resume, on freshly seeded episodes.
     cfg = tiny_config.replace(total_steps=8 * 16 * 3, checkpoint_every=1)
     train(cfg.replace(total_steps=8 * 16 * 2), tmp_path, export=False)
     path = tmp_path / "checkpoint.pt"
-    state = torch.load(path, weights_only=False)
-    state["env"] = b"\x80\x04not a pickle of today's World"
+    state = load_checkpoint_file(path)
+    state["env"] = ("def", 0, ("obj", "sim.world:WorldOfYesterday", {}))
     torch.save(state, path)
     with caplog.at_level("WARNING"):
         resumed = Trainer(cfg, tmp_path).run(resume=True, export=False)
@@ -137,8 +138,8 @@ def test_the_uint8_rollout_trains_exactly_as_float32_observations_would(tmp_path
     floats = Trainer(cfg, tmp_path / "f32", env=_float32_env(cfg))
     assert floats.buffer.obs.dtype == torch.float32
     floats.run(export=False)
-    a = torch.load(tmp_path / "u8" / "checkpoint.pt", weights_only=False)
-    b = torch.load(tmp_path / "f32" / "checkpoint.pt", weights_only=False)
+    a = load_checkpoint_file(tmp_path / "u8" / "checkpoint.pt")
+    b = load_checkpoint_file(tmp_path / "f32" / "checkpoint.pt")
     for name in a["nets"]:
         torch.testing.assert_close(a["nets"][name], b["nets"][name], rtol=0, atol=0)
     # a checkpoint of a float32 env resumes on a float32 buffer

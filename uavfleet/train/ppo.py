@@ -16,10 +16,8 @@ Modes (see docs/training.md):
 
 from __future__ import annotations
 
-import io
 import logging
 import math
-import pickle
 import shutil
 import time
 from collections.abc import Callable
@@ -35,6 +33,15 @@ from torch import nn
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.grid import NUM_ACTIONS
 from uavfleet.train.buffer import RolloutBuffer, compute_gae, float_obs
+from uavfleet.train.checkpoint import (
+    CHECKPOINT_NAME,
+    IMITATION_CHECKPOINT,
+    CheckpointError,
+    env_from_plain,
+    env_to_plain,
+    load_checkpoint_file,
+    save_checkpoint_file,
+)
 from uavfleet.train.config import ConfigError, TrainConfig, from_dict
 from uavfleet.train.metrics import MetricsLog, episode_summary
 from uavfleet.train.networks import (
@@ -47,10 +54,19 @@ from uavfleet.train.networks import (
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_NAME = "checkpoint.pt"
-IMITATION_CHECKPOINT = "imitation.pt"
+__all__ = [
+    "CHECKPOINT_NAME",
+    "IMITATION_CHECKPOINT",
+    "CheckpointError",
+    "MultiAgentNets",
+    "TrainError",
+    "Trainer",
+    "load_checkpoint_file",
+    "nets_from_checkpoint",
+    "train",
+]
+
 IMITATION_LOG = "imitation.csv"
-CHECKPOINT_VERSION = 1
 
 
 class TrainError(UavfleetError):
@@ -197,23 +213,32 @@ def _log_probs(logits: torch.Tensor, masks: torch.Tensor) -> torch.Tensor:
     return F.log_softmax(masked_logits(logits, masks), dim=-1)
 
 
-def _checkpoint_env(env: Any) -> bytes | None:
+def _checkpoint_env(env: Any) -> Any:
     try:
-        return pickle.dumps(env)
-    except Exception as exc:  # an env that cannot be pickled: resume restarts its episodes
+        return env_to_plain(env)
+    except TypeError as exc:  # an env with parts a checkpoint cannot hold: resume resets it
         log.warning("environment state not checkpointed (%s); resume will reset episodes", exc)
         return None
 
 
-def _restore_env(blob: bytes | None) -> Any | None:
-    """The checkpointed environment, or None when there is none or it no longer unpickles (a
-    checkpoint from before a change to the simulator's classes): the run then goes on with
-    freshly seeded episodes, so the resume is no longer exact, but nothing learned is lost."""
-    if blob is None:
+def _restore_env(state: dict[str, Any], expect: type, path: Path) -> Any | None:
+    """The checkpointed environment, or None when there is none or it no longer fits (a
+    checkpoint from before a change to the simulator's classes, or a version 1 checkpoint whose
+    environment is a pickle, never loaded): the run then goes on with freshly seeded episodes,
+    so the resume is no longer exact, but nothing learned is lost."""
+    tree = state.get("env")
+    if tree is None:
+        return None
+    if state["version"] == 1:
+        log.warning(
+            "%s is a version 1 checkpoint: its environment is a pickle, which is not loaded "
+            "(it could run code); resuming on fresh episodes",
+            path,
+        )
         return None
     try:
-        return pickle.loads(blob)
-    except Exception as exc:
+        return env_from_plain(tree, expect)
+    except ValueError as exc:
         log.warning("checkpointed environment not restored (%s); resuming on fresh episodes", exc)
         return None
 
@@ -289,7 +314,7 @@ class Trainer:
             path = path / CHECKPOINT_NAME
         try:
             state = load_checkpoint_file(path)
-        except TrainError as exc:
+        except CheckpointError as exc:
             raise TrainError(f"init_from = {source!r}: {exc}") from None
         try:
             self.nets.load_state_dict(state["nets"])
@@ -490,7 +515,6 @@ class Trainer:
 
     def save_checkpoint(self, wall_time_s: float) -> None:
         state = {
-            "version": CHECKPOINT_VERSION,
             "config": self.cfg.to_dict(),
             "update": self.update,
             "global_step": self.global_step,
@@ -508,11 +532,7 @@ class Trainer:
             "next_state": self.next_state,
             "command": self.command,
         }
-        buf = io.BytesIO()
-        torch.save(state, buf)
-        tmp = self.checkpoint_path.with_suffix(".tmp")
-        tmp.write_bytes(buf.getvalue())
-        tmp.replace(self.checkpoint_path)  # atomic: a crash never leaves half a checkpoint
+        save_checkpoint_file(self.checkpoint_path, state)
 
     def load_checkpoint(self, path: Path) -> None:
         state = load_checkpoint_file(path)
@@ -535,7 +555,7 @@ class Trainer:
         self.global_step = int(state["global_step"])
         self.imitated = bool(state.get("imitated", False))
         self.wall_time_prev = float(state["wall_time_s"])
-        env = _restore_env(state["env"])
+        env = _restore_env(state, type(self.env), path)
         if env is not None:
             self.env = env
             self.buffer = self._allocate_buffer()  # an older run's env may observe in float32
@@ -668,19 +688,6 @@ def _plot_imitation(out_dir: Path) -> None:
         plot_imitation(out_dir / IMITATION_LOG, out_dir / "imitation.png")
     except Exception as exc:  # a plot must never kill a long run
         log.warning("imitation plot not written: %s", exc)
-
-
-def load_checkpoint_file(path: str | Path) -> dict[str, Any]:
-    path = Path(path)
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except FileNotFoundError:
-        raise TrainError(f"no checkpoint at {path}") from None
-    except Exception as exc:
-        raise TrainError(f"{path} is not a uavfleet checkpoint: {exc}") from None
-    if not isinstance(state, dict) or state.get("version") != CHECKPOINT_VERSION:
-        raise TrainError(f"{path} is not a uavfleet checkpoint (version {CHECKPOINT_VERSION})")
-    return state
 
 
 def nets_from_checkpoint(path: str | Path) -> tuple[MultiAgentNets, TrainConfig, dict[str, Any]]:
