@@ -36,7 +36,7 @@ def make_policy_dir(directory, grid, bias):
     import torch
 
     from uavfleet.core import ACTION_NAMES, OBS_CHANNELS, OBS_SPEC_VERSION
-    from uavfleet.onboard.runtime import PolicyCard, sha256_file
+    from uavfleet.core.card import PolicyCard, sha256_file
 
     class Constant(torch.nn.Module):
         def __init__(self) -> None:

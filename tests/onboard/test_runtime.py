@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 
@@ -10,6 +11,7 @@ import pytest
 import torch
 
 from uavfleet.core import Policy, Scenario
+from uavfleet.core.card import card_digest, reseal_card
 from uavfleet.onboard.runtime import PolicyError, PolicyRuntime, pad_observations
 from uavfleet.train.config import from_dict
 from uavfleet.train.export import export_policy
@@ -52,10 +54,14 @@ def copy_dir(policy_dir, tmp_path):
     return dst
 
 
-def _edit_card(directory, **changes):
+def _edit_card(directory, *, seal=True, **changes):
+    """Change card fields; ``seal`` gives the card a matching digest again (a card that is
+    consistent but says something else), without it the edit is a naive one."""
     path = directory / "card.json"
     card = json.loads(path.read_text())
     card.update(changes)
+    if seal:
+        card["digest"] = card_digest(card)
     path.write_text(json.dumps(card))
 
 
@@ -166,6 +172,47 @@ def test_refuses_a_replaced_file(copy_dir):
         PolicyRuntime.load(copy_dir)
 
 
+def test_refuses_a_card_edited_after_export(copy_dir):
+    _edit_card(copy_dir, seal=False, num_agents=7)
+    with pytest.raises(PolicyError, match="does not match its digest"):
+        PolicyRuntime.load(copy_dir)
+
+
+def test_refuses_policy_and_card_sha256_replaced_together(copy_dir):
+    # what the policy.pt hash alone missed: a new file plus its hash written into the card
+    data = bytearray((copy_dir / "policy.pt").read_bytes())
+    data[-30] ^= 0xFF
+    (copy_dir / "policy.pt").write_bytes(bytes(data))
+    _edit_card(copy_dir, seal=False, sha256=hashlib.sha256(bytes(data)).hexdigest())
+    with pytest.raises(PolicyError, match="does not match its digest"):
+        PolicyRuntime.load(copy_dir)
+    # what it does not stop: whoever recomputes the digest gets past it (no key, no signature)
+    reseal_card(copy_dir)
+    with pytest.raises(PolicyError, match="not a TorchScript file"):
+        PolicyRuntime.load(copy_dir)
+
+
+def test_refuses_a_card_without_a_digest_until_resealed(copy_dir):
+    path = copy_dir / "card.json"
+    card = json.loads(path.read_text())
+    del card["digest"]
+    path.write_text(json.dumps(card))
+    with pytest.raises(PolicyError, match=r"no digest.*reseal_card"):
+        PolicyRuntime.load(copy_dir, num_threads=None)
+    reseal_card(copy_dir)
+    assert PolicyRuntime.load(copy_dir, num_threads=None).card.num_agents == card["num_agents"]
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [{"num_agents": -1}, {"num_agents": "3"}, {"train_steps": 1.5}, {"sha256": "abc"}],
+)
+def test_a_malformed_field_is_never_sealed(copy_dir, changes):
+    _edit_card(copy_dir, seal=False, **changes)
+    with pytest.raises(PolicyError, match=r"malformed card field|sha256"):
+        reseal_card(copy_dir)
+
+
 def test_refuses_other_channels(copy_dir):
     _edit_card(copy_dir, channels=["obstacle", "self", "teammates", "explored", "frontier"])
     with pytest.raises(PolicyError, match="channel tuple"):
@@ -204,8 +251,6 @@ def test_refuses_missing_or_broken_files(copy_dir, tmp_path):
 
 
 def test_refuses_a_file_that_is_not_torchscript(copy_dir):
-    import hashlib
-
     junk = b"not a model"
     (copy_dir / "policy.pt").write_bytes(junk)
     _edit_card(copy_dir, sha256=hashlib.sha256(junk).hexdigest())

@@ -195,14 +195,13 @@ def card_run(suite: str, maps: int, command: str, summaries: Sequence[Summary]) 
 def record_in_card(
     policy_dir: str, suite: str, maps: int, command: str, summaries: Sequence[Summary]
 ) -> None:
-    from uavfleet.onboard.runtime import read_card
+    from uavfleet.core.card import read_card, update_card
 
-    card = read_card(policy_dir)
-    evaluation = dict(card.evaluation)
+    evaluation = dict(read_card(policy_dir).evaluation)
     runs = [r for r in evaluation.get("runs", []) if r.get("command") != command]
     runs.append(card_run(suite, maps, command, summaries))
     evaluation["runs"] = runs
-    replace(card, evaluation=evaluation).write(policy_dir)
+    update_card(policy_dir, evaluation=evaluation)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,8 +1,9 @@
 """The policy runtime: loads a shipped policy (TorchScript + model card) and runs it.
 
 This is the only flight module that imports torch. :meth:`PolicyRuntime.load` refuses a policy
-whose file or card does not match what the agent will feed it (hash, format, observation spec
-version, channel tuple, action table, grid size) with a :class:`PolicyError` that says which.
+whose file or card does not match what the agent will feed it (card digest, file hash, format,
+observation spec version, channel tuple, action table, grid size) with a :class:`PolicyError`
+that says which. The card itself is read and checked by :mod:`uavfleet.core.card` (no torch).
 A runtime is a :class:`uavfleet.core.policy.Policy`: ``reset`` then ``act(obs, masks)``.
 
 Masking happens here, the same in evaluation and in flight: the TorchScript module returns raw
@@ -11,159 +12,43 @@ logits ``[N, 5]`` and illegal actions get :data:`MASKED_LOGIT` before the argmax
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
 import logging
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import torch
 
-from uavfleet.core.errors import UavfleetError
-from uavfleet.core.grid import ACTION_DELTAS, ACTION_NAMES, NUM_ACTIONS, ActionMask
-from uavfleet.core.observation import OBS_CHANNELS, OBS_SPEC_VERSION
+from uavfleet.core.card import (
+    CARD_NAME,
+    FORMAT,
+    POLICY_NAME,
+    PolicyCard,
+    PolicyError,
+    check_card,
+    read_card,
+    sha256_file,
+)
+from uavfleet.core.grid import ACTION_DELTAS, NUM_ACTIONS, ActionMask
+from uavfleet.core.observation import OBS_CHANNELS
 from uavfleet.core.scenario import Scenario
 
 log = logging.getLogger(__name__)
 
-CARD_NAME = "card.json"
-POLICY_NAME = "policy.pt"
-FORMAT = "torchscript"
 MASKED_LOGIT = -1e9
-DECISIONS = ("greedy", "sample")
 
-
-class PolicyError(UavfleetError):
-    """A policy that cannot be loaded or does not fit what it would be fed."""
-
-
-@dataclass
-class PolicyCard:
-    """The model card (``card.json``) that travels with a policy file."""
-
-    name: str
-    format: str
-    obs_spec_version: int
-    channels: tuple[str, ...]
-    grid_shape: tuple[int, int]
-    actions: tuple[str, ...]
-    algorithm: str
-    config: dict[str, Any]
-    train_steps: int
-    wall_time_s: float
-    torch_version: str
-    sha256: str
-    command: str
-    evaluation: dict[str, Any] = field(default_factory=dict)
-    num_agents: int = 0
-    parameters: int = 0
-    decision: str = "greedy"
-    """How ``act`` picks by default: ``greedy`` (argmax) or ``sample`` (from the softmax, as the
-    policy was trained; a stochastic policy can loop forever under argmax)."""
-    temperature: float = 1.0
-    """Softmax temperature when sampling (below 1: sharper than trained)."""
-
-    def to_dict(self) -> dict[str, Any]:
-        out = dataclasses.asdict(self)
-        out["channels"] = list(self.channels)
-        out["grid_shape"] = list(self.grid_shape)
-        out["actions"] = list(self.actions)
-        return out
-
-    @classmethod
-    def from_dict(cls, data: Any, where: str = CARD_NAME) -> PolicyCard:
-        if not isinstance(data, dict):
-            raise PolicyError(f"{where}: a model card must be a JSON object")
-        names = {f.name for f in dataclasses.fields(cls)}
-        required = {f.name for f in dataclasses.fields(cls) if f.default is dataclasses.MISSING}
-        required -= {"evaluation"}
-        missing = sorted(required - set(data))
-        if missing:
-            raise PolicyError(f"{where}: missing card field(s) {missing}")
-        values = {k: v for k, v in data.items() if k in names}
-        try:
-            values["channels"] = tuple(str(c) for c in values["channels"])
-            values["actions"] = tuple(str(a) for a in values["actions"])
-            rows, cols = (int(x) for x in values["grid_shape"])
-            values["grid_shape"] = (rows, cols)
-            values["obs_spec_version"] = int(values["obs_spec_version"])
-            values["train_steps"] = int(values["train_steps"])
-            values["wall_time_s"] = float(values["wall_time_s"])
-            values["temperature"] = float(values.get("temperature", 1.0))
-        except (TypeError, ValueError) as exc:
-            raise PolicyError(f"{where}: malformed card field ({exc})") from None
-        if not isinstance(values.get("config"), dict):
-            raise PolicyError(f"{where}: 'config' must be an object")
-        if not values["temperature"] > 0:
-            raise PolicyError(f"{where}: temperature must be positive")
-        if values.get("decision", "greedy") not in DECISIONS:
-            raise PolicyError(
-                f"{where}: decision {values['decision']!r} must be one of {', '.join(DECISIONS)}"
-            )
-        return cls(**values)
-
-    def write(self, directory: str | Path) -> Path:
-        path = Path(directory) / CARD_NAME
-        path.write_text(json.dumps(self.to_dict(), indent=2, sort_keys=False) + "\n")
-        return path
-
-
-def read_card(directory: str | Path) -> PolicyCard:
-    path = Path(directory) / CARD_NAME
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise PolicyError(f"{directory}: no {CARD_NAME} (not a policy folder)") from None
-    except OSError as exc:
-        raise PolicyError(f"cannot read {path}: {exc.strerror or exc}") from None
-    except json.JSONDecodeError as exc:
-        raise PolicyError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    return PolicyCard.from_dict(data, str(path))
-
-
-def sha256_file(path: str | Path) -> str:
-    digest = hashlib.sha256()
-    with Path(path).open("rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
-
-
-def check_card(
-    card: PolicyCard,
-    *,
-    expect_grid: tuple[int, int] | None,
-    expect_channels: tuple[str, ...],
-    where: str,
-) -> None:
-    """Raise :class:`PolicyError` unless the card fits what the agent will feed the policy."""
-    if card.format != FORMAT:
-        raise PolicyError(f"{where}: format {card.format!r} is not supported (want {FORMAT!r})")
-    if card.obs_spec_version != OBS_SPEC_VERSION:
-        raise PolicyError(
-            f"{where}: trained on observation spec version {card.obs_spec_version}, this "
-            f"agent builds version {OBS_SPEC_VERSION}"
-        )
-    if tuple(card.channels) != tuple(expect_channels):
-        raise PolicyError(
-            f"{where}: channel tuple {list(card.channels)} does not match the observation "
-            f"channels {list(expect_channels)}"
-        )
-    if tuple(card.actions) != ACTION_NAMES:
-        raise PolicyError(
-            f"{where}: action table {list(card.actions)} does not match {list(ACTION_NAMES)}"
-        )
-    if expect_grid is not None:
-        rows, cols = card.grid_shape
-        if expect_grid[0] > rows or expect_grid[1] > cols:
-            raise PolicyError(
-                f"{where}: the area's grid {expect_grid[0]}x{expect_grid[1]} does not fit the "
-                f"policy's {rows}x{cols} grid (a policy covers areas up to its grid size)"
-            )
+__all__ = [
+    "CARD_NAME",
+    "FORMAT",
+    "POLICY_NAME",
+    "PolicyCard",
+    "PolicyError",
+    "PolicyRuntime",
+    "check_card",
+    "pad_observations",
+    "read_card",
+    "sha256_file",
+]
 
 
 def pad_observations(

@@ -10,7 +10,6 @@ The format sits behind this module and :mod:`uavfleet.onboard.runtime`, so movin
 from __future__ import annotations
 
 import copy
-import json
 import types
 from pathlib import Path
 from typing import Any
@@ -18,11 +17,13 @@ from typing import Any
 import torch
 from torch import nn
 
+from uavfleet.core.card import FORMAT, POLICY_NAME, PolicyCard, sha256_file, update_card
 from uavfleet.core.grid import ACTION_NAMES
 from uavfleet.core.observation import OBS_CHANNELS, OBS_SPEC_VERSION
-from uavfleet.onboard.runtime import CARD_NAME, FORMAT, POLICY_NAME, PolicyCard, sha256_file
 from uavfleet.train.config import TrainConfig
 from uavfleet.train.networks import count_parameters, make_actor
+
+__all__ = ["export_policy", "export_untrained_policy", "policy_module", "update_card"]
 
 
 class ActorPolicy(nn.Module):
@@ -144,13 +145,3 @@ def export_untrained_policy(
         wall_time_s=0.0,
         command=command,
     )
-
-
-def update_card(directory: str | Path, **fields: Any) -> PolicyCard:
-    """Change card fields (e.g. ``evaluation``, ``name``, ``command``) of an exported policy."""
-    path = Path(directory) / CARD_NAME
-    data = json.loads(path.read_text())
-    data.update(fields)
-    card = PolicyCard.from_dict(data, str(path))
-    card.write(directory)
-    return card
