@@ -10,8 +10,8 @@ import time
 import pytest
 
 from tests.fusion.procs import ROOT, Daemon, Node, endpoint
-from uavfleet.core.fusion import FusionMap
 from uavfleet.core.ports import free_port
+from uavfleet.fusion.store import MapStore
 
 pytestmark = pytest.mark.zenoh
 
@@ -98,7 +98,8 @@ def test_daemon_persists_restarts_and_status_reports(tmp_path):
         vehicle.close()
         assert daemon.terminate() == 0  # SIGTERM: clean shutdown, final persist
         daemon.close()
-    stored = FusionMap.decode((store / "cli.ufm").read_bytes())
+    stored = MapStore(store, "cli", bytes.fromhex(KEY_HEX)).load()
+    assert stored is not None
     assert int(stored.visits[1, 3, 4]) == 2
     assert not list(store.glob("*.tmp"))
 

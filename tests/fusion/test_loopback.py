@@ -22,6 +22,7 @@ import pytest
 from tests.fusion.procs import Daemon, Node, Proc, endpoint
 from uavfleet.core.fusion import FusionMap
 from uavfleet.core.ports import free_port
+from uavfleet.fusion.store import MapStore
 
 pytestmark = pytest.mark.zenoh
 
@@ -147,7 +148,8 @@ def test_chain_through_a_router_daemon(procs, tmp_path):
     wait_converged([a, c], expected({0: VISITS[0], 2: VISITS[2]}), tmp_path)
     # The daemon holds the fused map too and persists it.
     b.terminate()
-    stored = FusionMap.decode((tmp_path / "store" / f"{MISSION}.ufm").read_bytes())
+    stored = MapStore(tmp_path / "store", MISSION).load()
+    assert stored is not None
     assert stored.same_as(expected({0: VISITS[0], 2: VISITS[2]}))
 
 

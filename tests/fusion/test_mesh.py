@@ -189,10 +189,12 @@ async def test_nodes_with_different_keys_do_not_merge():
     a = await Mesh.open(cfg(0, port, listen=True))
     b = await Mesh.open(cfg(1, port, key=b"another key of 32 bytes........."))
     try:
-        await until(lambda: 1 in a.members)
+        await until(lambda: a.counters.get("dropped_auth", 0) >= 1)  # b's snapshot push
         b.record_visit((2, 2))
-        await until(lambda: a.counters.get("dropped_auth", 0) >= 1)
+        await until(lambda: a.counters.get("dropped_auth", 0) >= 2)
         assert not a.fusion.explored.any()
+        # its liveliness token is there, but nothing it sent passed the MAC: not a member
+        assert 1 not in a.members and 0 not in b.members
     finally:
         await b.close()
         await a.close()

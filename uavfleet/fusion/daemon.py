@@ -4,9 +4,9 @@ fused map.
 Run as a router so maps hop across vehicles that cannot all reach each other (Zenoh peers do not
 relay in 1.x). It is an observer node of the mesh (no vehicle id): it merges every delta and
 snapshot, answers ``snapshot/**`` queries, and writes its copy to ``<store>/<mission>.ufm``
-(tmp file, fsync, ``os.replace``: a crash leaves the old or the new file, never half of one) at
+(:mod:`uavfleet.fusion.store`: checksummed, or MAC'd with the mission key; written atomically) at
 most every ``persist_period_s`` and on shutdown. On start it reloads that file, so a restarted
-daemon loses nothing and can serve late joiners at once.
+daemon loses nothing and can serve late joiners at once; a damaged file stops the start.
 """
 
 from __future__ import annotations
@@ -14,51 +14,17 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from uavfleet.core.errors import UavfleetError
-from uavfleet.core.fusion import FusionMap, FusionMapError
 from uavfleet.fusion.config import MeshConfig, MeshError
 from uavfleet.fusion.mesh import Mesh
+from uavfleet.fusion.store import MapStore, StoreError
+
+__all__ = ["DaemonConfig", "MapStore", "StoreError", "run_daemon"]
 
 log = logging.getLogger(__name__)
-
-
-class StoreError(UavfleetError):
-    """The daemon's store directory or file cannot be used."""
-
-
-class MapStore:
-    """One mission's fused map on disk."""
-
-    def __init__(self, directory: str | Path, mission: str) -> None:
-        self.directory = Path(directory)
-        self.path = self.directory / f"{mission}.ufm"
-        try:
-            self.directory.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise StoreError(f"cannot create store directory {self.directory}: {exc}") from None
-
-    def load(self) -> FusionMap | None:
-        if not self.path.exists():
-            return None
-        try:
-            return FusionMap.decode(self.path.read_bytes())
-        except (OSError, FusionMapError) as exc:
-            raise StoreError(
-                f"stored map {self.path} is unreadable ({exc}); move it away to start afresh"
-            ) from None
-
-    def save(self, fmap: FusionMap) -> None:
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            fh.write(fmap.encode())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, self.path)
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,7 +50,7 @@ async def run_daemon(
 ) -> Mesh:
     """Serve until ``stop`` is set, then persist a last time and close; returns the closed mesh
     (its counters and map stay readable)."""
-    store = MapStore(config.store, config.mesh.mission)
+    store = MapStore(config.store, config.mesh.mission, config.mesh.key)
     initial = store.load()
     if initial is not None:
         log.info("loaded stored map %s", store.path, extra={"event": {"cells": initial.shape}})

@@ -107,7 +107,18 @@ class Mesh:
         self._last_seq: dict[tuple[int, int], int] = {}
         self._last_seen: dict[int, float] = {}
         self._states: dict[int, VehicleState] = {}
+        # Membership (see docs/zenoh.md): a liveliness token alone proves nothing (tokens are
+        # not signed); a vehicle is a member once its token is present AND a message from it
+        # passed the mission's checks (its MAC, with a key) since it was last lost. A message
+        # no newer than what it sent before that loss (a replay) does not count. A member is
+        # lost when its token goes or when it has sent nothing for silence_s (a foreign token
+        # on the same key expression would otherwise hide a vanished vehicle).
         self._members: set[int] = set()
+        self._tokens: set[int] = set()
+        self._heard: set[int] = set()
+        self._heard_at: dict[int, float] = {}
+        self._newest: dict[int, int] = {}
+        self._floor: dict[int, int] = {}
         self.daemons: set[str] = set()
         self._claims = ClaimTable()
         self._lost_callbacks: list[Callable[[int], None]] = []
@@ -272,6 +283,7 @@ class Mesh:
             if self._fusion is not None:
                 self._publish(self.keys.snapshot(self.node), self._fusion)
                 self.counters["snapshots_sent"] += 1
+            self._lapse_silent()
 
     # ------------------------------------------------------------------ vehicle API
 
@@ -331,7 +343,8 @@ class Mesh:
 
     @property
     def members(self) -> set[int]:
-        """Vehicles whose liveliness token is present (not counting this one)."""
+        """Vehicles whose liveliness token is present and that have been heard from in an
+        authenticated message since they were last lost (not counting this one)."""
         return set(self._members)
 
     @property
@@ -343,7 +356,8 @@ class Mesh:
         }
 
     def on_member_lost(self, callback: Callable[[int], None]) -> None:
-        """``callback(vehicle_id)`` on the loop when a vehicle's liveliness token goes."""
+        """``callback(vehicle_id)`` on the loop when a member's liveliness token goes or it has
+        been silent for :attr:`silence_s`."""
         self._lost_callbacks.append(callback)
 
     def on_member_joined(self, callback: Callable[[int], None]) -> None:
@@ -357,20 +371,60 @@ class Mesh:
         vid = self.keys.vehicle_of(key)
         if vid is None or vid == self.config.vehicle_id:
             return
-        self._claims.set_alive(vid, alive)
         if alive:
-            if vid not in self._members:
-                self._members.add(vid)
-                self.push_snapshot()  # anti-entropy: it may have missed what we merged
-                for cb in self._joined_callbacks:
-                    cb(vid)
-        elif vid in self._members:
-            self._members.discard(vid)
-            for kind in Kind:  # a restarted vehicle may start a fresh sequence
-                self._last_seq.pop((vid, kind), None)
-            log.info("mesh member lost", extra={"event": {"peer": vid, "node": self.node}})
-            for cb in self._lost_callbacks:
-                cb(vid)
+            if vid not in self._tokens:
+                self._tokens.add(vid)
+                self.push_snapshot()  # signed: lets it hear us; anti-entropy for what it missed
+            self._admit(vid)
+            return
+        self._tokens.discard(vid)
+        self._lose(vid, "token gone")
+
+    @property
+    def silence_s(self) -> float:
+        """A member that sends nothing this long is lost: three missed snapshot pushes plus
+        the link lease (like the lease, set ``snapshot_period_s`` fleet-wide)."""
+        return 3 * self.config.snapshot_period_s + self.config.lease_s
+
+    def _lapse_silent(self) -> None:
+        now = time.monotonic()
+        for vid in sorted(self._members):
+            if now - self._heard_at.get(vid, now) > self.silence_s:
+                self._lose(vid, "silent")
+
+    def _lose(self, vid: int, why: str) -> None:
+        """Forget that ``vid`` was heard: it must send something newer to be a member again."""
+        self._heard.discard(vid)
+        self._floor[vid] = self._newest.get(vid, -1)
+        if vid not in self._members:
+            return
+        self._members.discard(vid)
+        self._claims.set_alive(vid, False)
+        for kind in Kind:  # a restarted vehicle may start a fresh sequence
+            self._last_seq.pop((vid, kind), None)
+        log.info("mesh member lost", extra={"event": {"peer": vid, "node": self.node, "why": why}})
+        for cb in self._lost_callbacks:
+            cb(vid)
+
+    def _heard_from(self, msg: Message) -> None:
+        """An accepted message from ``msg.sender``: it may make that vehicle a member."""
+        vid = msg.sender
+        if vid == codec.SENDER_INFRA:
+            return
+        self._newest[vid] = max(self._newest.get(vid, -1), msg.seq)
+        if msg.seq > self._floor.get(vid, -1):
+            self._heard.add(vid)
+            self._heard_at[vid] = time.monotonic()
+            self._admit(vid)
+
+    def _admit(self, vid: int) -> None:
+        if vid in self._members or vid not in self._tokens or vid not in self._heard:
+            return
+        self._members.add(vid)
+        self._claims.set_alive(vid, True)
+        self.push_snapshot()
+        for cb in self._joined_callbacks:
+            cb(vid)
 
     def _on_daemon(self, key: str, alive: bool) -> None:
         node = key.rsplit("/", 1)[-1]
@@ -414,6 +468,7 @@ class Mesh:
         except Exception as exc:  # a bug here must not kill the subscriber: count and log
             self._drop("error", key, repr(exc))
             return False
+        self._heard_from(msg)
         if changed:
             for cb in self._changed_callbacks:
                 cb()
