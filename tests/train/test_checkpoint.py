@@ -70,6 +70,8 @@ def test_a_crafted_checkpoint_is_refused_and_runs_nothing(tmp_path, tiny_config,
         Trainer(tiny_config.replace(init_from=str(path)), tmp_path / "other")
     with pytest.raises(CheckpointError, match="refused"):
         Trainer(tiny_config, tmp_path).run(resume=True)
+    assert main(["train", "--out", str(tmp_path), "--resume", "--no-progress"]) == 2
+    assert "refused" in capsys.readouterr().err
     assert not marker.exists()
 
 
@@ -130,6 +132,9 @@ def test_the_env_round_trips_through_plain_data_and_steps_identically(tiny_confi
         ("def", 0, ("obj", "os:_wrap_close", {})),
         ("def", 0, ("obj", "subprocess:Popen", {})),
         ("def", 0, ("ntuple", "builtins:print", [("v", "hi")])),
+        ("def", 0, ("ntuple", "sim.world:World", [("v", 1), ("v", 1), ("v", (2, 2))])),
+        ("def", 0, ("enum", "sim.world:SimOptions", ("v", 1))),
+        ("def", 0, ("obj", "uavfleet.train.envs_evil:X", {})),
         ("def", 0, ("enum", "sim.world:<locals>.X", 1)),
         ("def", 0, ("rng", "os", ("v", None))),
         ("def", 0, ("obj", "sim.world:World", {})),  # allowed, but not the env expected

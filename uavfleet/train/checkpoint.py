@@ -37,7 +37,7 @@ CHECKPOINT_VERSION = 2
 #: Versions this module reads (1: the environment is a pickle, which is never loaded).
 READABLE_VERSIONS = (1, 2)
 #: Modules whose classes an environment may be rebuilt from.
-_ENV_MODULES = ("sim.", "uavfleet.core.", "uavfleet.train.envs")
+_ENV_MODULES = ("sim.", "uavfleet.core.", "uavfleet.train.envs.")
 _BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
 
 
@@ -159,7 +159,7 @@ class _Encoder:
         if isinstance(obj, Enum):
             return ("enum", _class_name(type(obj)), obj.value)
         cls = type(obj)
-        if not cls.__module__.startswith(_ENV_MODULES):
+        if not f"{cls.__module__}.".startswith(_ENV_MODULES):
             raise TypeError(f"a {_class_name(cls)} cannot go into a checkpoint")
         return ("obj", _class_name(cls), {k: self.encode(v) for k, v in _fields(obj).items()})
 
@@ -203,10 +203,16 @@ class _Decoder:
             self._memo[index] = out
             for k, v in body[1]:
                 out[self.decode(k)] = self.decode(v)
-        elif tag == "ntuple":
-            out = _allowed_class(body[1])(*[self.decode(x) for x in body[2]])
+        elif tag == "ntuple":  # only a NamedTuple's or an Enum's own constructor ever runs
+            cls = _allowed_class(body[1])
+            if not (issubclass(cls, tuple) and hasattr(cls, "_fields")):
+                raise ValueError(f"{body[1]!r} is not a NamedTuple")
+            out = cls(*[self.decode(x) for x in body[2]])
         elif tag == "enum":
-            out = _allowed_class(body[1])(body[2])
+            cls = _allowed_class(body[1])
+            if not issubclass(cls, Enum):
+                raise ValueError(f"{body[1]!r} is not an Enum")
+            out = cls(body[2])
         elif tag == "obj":
             cls = _allowed_class(body[1])
             out = object.__new__(cls)  # no constructor runs: the fields are set as they were
@@ -232,7 +238,7 @@ def _tag(node: Any) -> Any:
 
 def _allowed_class(name: Any) -> type:
     module, _, qualname = str(name).partition(":")
-    if not module.startswith(_ENV_MODULES) or not qualname or "<" in qualname:
+    if not f"{module}.".startswith(_ENV_MODULES) or not qualname or "<" in qualname:
         raise ValueError(f"class {name!r} is not one an environment is made of")
     obj: Any = importlib.import_module(module)
     for part in qualname.split("."):
