@@ -9,9 +9,10 @@ import json
 import pytest
 import zenoh
 
-from tests.fusion.procs import endpoint, free_port
+from tests.fusion.procs import endpoint
 from tests.fusion.test_mesh import KEY, cfg, until
 from uavfleet.core.grid import Cell
+from uavfleet.core.ports import free_port
 from uavfleet.fusion import codec
 from uavfleet.fusion.codec import VehicleState
 from uavfleet.fusion.mesh import Mesh

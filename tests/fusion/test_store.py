@@ -8,13 +8,20 @@ from pathlib import Path
 
 import pytest
 
-from tests.fusion.procs import endpoint, free_port
+from tests.fusion.procs import endpoint
 from tests.fusion.test_mesh import KEY, cfg, until
 from uavfleet.cli import main
+from uavfleet.core.ports import free_port
+from uavfleet.fusion.config import MeshConfig
 from uavfleet.fusion.daemon import DaemonConfig, MapStore, StoreError, run_daemon
 from uavfleet.fusion.mesh import Mesh
 
 pytestmark = pytest.mark.zenoh
+
+
+def router(mission: str, port: int, key: bytes | None) -> MeshConfig:
+    return MeshConfig(mission, None, mode="router", listen=[endpoint(port)], key=key)
+
 
 UNREADABLE = r"stored map .*m1\.ufm is unreadable \(.*\); move it away to start afresh"
 
@@ -22,9 +29,7 @@ UNREADABLE = r"stored map .*m1\.ufm is unreadable \(.*\); move it away to start 
 async def _daemon_store(tmp_path: Path, key: bytes | None) -> Path:
     """A store file written by the real daemon, from a real vehicle's visits over Zenoh."""
     port = free_port()
-    config = DaemonConfig(
-        "m1", tmp_path / "store", listen=[endpoint(port)], key=key, persist_period_s=0.05
-    )
+    config = DaemonConfig(router("m1", port, key), tmp_path / "store", persist_period_s=0.05)
     stop, ready = asyncio.Event(), asyncio.Event()
     task = asyncio.create_task(run_daemon(config, stop, on_ready=lambda _: ready.set()))
     await asyncio.wait_for(ready.wait(), 10)
@@ -58,7 +63,7 @@ async def test_a_damaged_store_stops_the_daemon_and_stays_as_it_is(tmp_path):
     damaged = bytearray(path.read_bytes())
     damaged[len(damaged) // 2] ^= 0x40
     path.write_bytes(bytes(damaged))
-    config = DaemonConfig("m1", path.parent, listen=[endpoint(free_port())], key=KEY)
+    config = DaemonConfig(router("m1", free_port(), KEY), path.parent)
     with pytest.raises(StoreError, match=r"MAC mismatch"):
         await run_daemon(config, asyncio.Event())
     assert path.read_bytes() == bytes(damaged)  # neither published nor overwritten
