@@ -105,7 +105,7 @@ async def round_trips(n: int) -> None:
             facade: list[float] = []
             for _ in range(n):
                 t0 = time.perf_counter()
-                await vehicle.set_speed(5.0)
+                await vehicle.action.set_speed(5.0)
                 facade.append(time.perf_counter() - t0)
         finally:
             await stop(proc)

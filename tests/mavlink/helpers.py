@@ -45,13 +45,13 @@ async def gcs_and_mock(**config: Any) -> AsyncIterator[tuple[MavlinkLink, MockVe
 
 async def fly_up(vehicle: Vehicle, alt_m: float = 5.0) -> None:
     await vehicle.wait_ready()
-    await vehicle.set_mode("GUIDED")
-    await vehicle.arm()
-    await vehicle.takeoff(alt_m)
+    await vehicle.action.set_mode("GUIDED")
+    await vehicle.action.arm()
+    await vehicle.action.takeoff(alt_m)
 
 
 def offset(vehicle: Vehicle, east_m: float, north_m: float) -> tuple[float, float]:
     """(lat, lon) of a point east/north of the vehicle's home."""
-    home = vehicle.telemetry.home
+    home = vehicle.telemetry.latest.home
     assert home is not None
     return LocalFrame(home.lat_deg, home.lon_deg).to_latlon(east_m, north_m)

@@ -146,9 +146,9 @@ async def test_vehicle_flies_the_mock_through_mavproxy_as_a_router(tmp_path):
                 async with asyncio.timeout(60):
                     await fly_up(v, 5.0)
                     lat, lon = offset(v, 20.0, 10.0)
-                    await v.goto(lat, lon, 6.0, radius_m=1.0)
+                    await v.action.goto(lat, lon, 6.0, radius_m=1.0)
                     truth = mock.state
                     assert ground_distance_m(truth.lat_deg, truth.lon_deg, lat, lon) < 1.5
-                    await v.land()
+                    await v.action.land()
                 assert v.target_system == 4  # MAVProxy's own heartbeats (a GCS) were ignored
                 assert not mock.state.armed and mock.state.alt_rel_m < 0.1

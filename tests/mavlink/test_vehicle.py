@@ -35,14 +35,14 @@ async def test_wait_ready_reports_telemetry():
         assert t.landed_state == LandedState.ON_GROUND
         assert t.battery_remaining_pct == pytest.approx(100, abs=1)
         assert 16.0 < t.voltage_v < 17.0
-        assert v.link_age_s() < 5.0
+        assert v.telemetry.link_age_s() < 5.0
 
 
 async def test_commands_before_ready_raise():
     async with Vehicle.connect("udpin:127.0.0.1:0") as v:
         with pytest.raises(MavlinkError, match="wait_ready"):
-            await v.arm()
-        assert math.isinf(v.link_age_s())
+            await v.action.arm()
+        assert math.isinf(v.telemetry.link_age_s())
         # Nobody there: wait_ready waits (a vehicle may be booting) until the caller's timeout.
         with pytest.raises(TimeoutError):
             async with asyncio.timeout(0.3):
@@ -54,26 +54,26 @@ async def test_takeoff_refused_unless_armed_and_guided():
         async with asyncio.timeout(20):
             await v.wait_ready()
             with pytest.raises(CommandError) as refused:
-                await v.takeoff(10)  # disarmed, STABILIZE
+                await v.action.takeoff(10)  # disarmed, STABILIZE
             assert refused.value.command == "takeoff"
             assert refused.value.result == dialect.MAV_RESULT_FAILED
             assert "MAV_RESULT_FAILED" in str(refused.value)
-            await v.arm()  # armed but still STABILIZE: ArduCopter refuses too
+            await v.action.arm()  # armed but still STABILIZE: ArduCopter refuses too
             with pytest.raises(CommandError, match="takeoff"):
-                await v.takeoff(10)
-            await v.disarm()
-            await v.set_mode("GUIDED")  # GUIDED but disarmed
+                await v.action.takeoff(10)
+            await v.action.disarm()
+            await v.action.set_mode("GUIDED")  # GUIDED but disarmed
             with pytest.raises(CommandError, match="takeoff"):
-                await v.takeoff(10)
+                await v.action.takeoff(10)
 
 
 async def test_arm_refused_in_rtl_carries_the_result_code():
     async with vehicle_and_mock() as (v, _mock):
         async with asyncio.timeout(20):
             await v.wait_ready()
-            await v.set_mode("RTL")
+            await v.action.set_mode("RTL")
             with pytest.raises(CommandError) as refused:
-                await v.arm()
+                await v.action.arm()
             assert (refused.value.command, refused.value.result) == ("arm", 4)
 
 
@@ -81,18 +81,18 @@ async def test_takeoff_goto_rtl_land_disarm():
     async with vehicle_and_mock(cruise_speed_m_s=8.0) as (v, mock):
         async with asyncio.timeout(30):
             await fly_up(v, 6.0)
-            assert v.telemetry.alt_rel_m == pytest.approx(6.0, abs=0.5)
-            assert v.telemetry.armed and v.telemetry.mode == "GUIDED"
+            assert v.telemetry.latest.alt_rel_m == pytest.approx(6.0, abs=0.5)
+            assert v.telemetry.latest.armed and v.telemetry.latest.mode == "GUIDED"
             lat, lon = offset(v, 40.0, -25.0)
-            await v.goto(lat, lon, 8.0, radius_m=1.0)
-            t = v.telemetry
+            await v.action.goto(lat, lon, 8.0, radius_m=1.0)
+            t = v.telemetry.latest
             assert ground_distance_m(t.lat_deg, t.lon_deg, lat, lon) <= 1.0
             assert t.alt_rel_m == pytest.approx(8.0, abs=0.5)
             # Ground truth agrees with the telemetry.
             truth = mock.state
             assert ground_distance_m(truth.lat_deg, truth.lon_deg, lat, lon) <= 1.5
-            await v.return_to_launch()
-            t = v.telemetry
+            await v.action.return_to_launch()
+            t = v.telemetry.latest
             assert not t.armed and t.landed_state == LandedState.ON_GROUND
             home = t.home
             assert ground_distance_m(t.lat_deg, t.lon_deg, home.lat_deg, home.lon_deg) < 1.0
@@ -104,13 +104,16 @@ async def test_rtl_climbs_to_rtl_alt_first():
         async with asyncio.timeout(30):
             await fly_up(v, 4.0)
             lat, lon = offset(v, 20.0, 0.0)
-            await v.goto(lat, lon, 4.0, radius_m=1.0)
+            await v.action.goto(lat, lon, 4.0, radius_m=1.0)
             highest = 0.0
-            async with v.positions() as positions:
-                await v.return_to_launch(wait=False)
+            async with v.telemetry.positions() as positions:
+                await v.action.return_to_launch(wait=False)
                 async for pos in positions:
                     highest = max(highest, pos.alt_rel_m)
-                    if v.telemetry.landed_state == LandedState.ON_GROUND and not v.telemetry.armed:
+                    if (
+                        v.telemetry.latest.landed_state == LandedState.ON_GROUND
+                        and not v.telemetry.latest.armed
+                    ):
                         break
             assert highest == pytest.approx(12.0, abs=0.6)
 
@@ -120,9 +123,9 @@ async def test_land_where_it_is_and_disarm():
         async with asyncio.timeout(30):
             await fly_up(v, 5.0)
             lat, lon = offset(v, 15.0, 15.0)
-            await v.goto(lat, lon, 5.0)
-            await v.land()
-            t = v.telemetry
+            await v.action.goto(lat, lon, 5.0)
+            await v.action.land()
+            t = v.telemetry.latest
             assert not t.armed and t.alt_rel_m < 0.1 and t.mode == "LAND"
             assert ground_distance_m(t.lat_deg, t.lon_deg, lat, lon) < 2.0
 
@@ -131,28 +134,28 @@ async def test_goto_needs_guided():
     async with vehicle_and_mock() as (v, _mock):
         async with asyncio.timeout(20):
             await fly_up(v, 5.0)
-            await v.set_mode("LOITER")
+            await v.action.set_mode("LOITER")
             lat, lon = offset(v, 10.0, 0.0)
             with pytest.raises(FlightInterrupted, match="left GUIDED"):
-                await v.goto(lat, lon, 5.0)
+                await v.action.goto(lat, lon, 5.0)
 
 
 async def test_telemetry_streams():
     async with vehicle_and_mock() as (v, _mock):
         async with asyncio.timeout(20):
             await v.wait_ready()
-            modes = v.modes()
+            modes = v.telemetry.modes()
             assert await anext(modes) == "STABILIZE"
-            await v.set_mode("GUIDED")
+            await v.action.set_mode("GUIDED")
             assert await anext(modes) == "GUIDED"
-            async with v.battery() as battery:
+            async with v.telemetry.battery() as battery:
                 b = await anext(battery)
                 assert 0 < b.remaining_pct <= 100 and b.voltage_v > 10
-            async with v.positions() as positions:
+            async with v.telemetry.positions() as positions:
                 p1 = await anext(positions)
                 p2 = await anext(positions)
                 assert p2.time_s >= p1.time_s
-                assert p1.lat_deg == pytest.approx(v.telemetry.home.lat_deg, abs=1e-5)
+                assert p1.lat_deg == pytest.approx(v.telemetry.latest.home.lat_deg, abs=1e-5)
         await v.close()
         with pytest.raises(StopAsyncIteration):  # streams end with the vehicle
             async with asyncio.timeout(2):
@@ -163,11 +166,11 @@ async def test_set_speed_changes_cruise_speed():
     async with vehicle_and_mock(cruise_speed_m_s=3.0) as (v, mock):
         async with asyncio.timeout(30):
             await fly_up(v, 5.0)
-            await v.set_speed(9.0)
+            await v.action.set_speed(9.0)
             lat, lon = offset(v, 0.0, 200.0)
             fastest = 0.0
-            async with v.positions():
-                task = asyncio.ensure_future(v.goto(lat, lon, 5.0))
+            async with v.telemetry.positions():
+                task = asyncio.ensure_future(v.action.goto(lat, lon, 5.0))
                 while not task.done():
                     fastest = max(fastest, mock.state.speed_m_s)
                     await asyncio.sleep(0.02)
@@ -180,7 +183,7 @@ async def test_unknown_mode_is_a_clear_error():
         async with asyncio.timeout(10):
             await v.wait_ready()
             with pytest.raises(MavlinkError, match="unknown ArduCopter mode"):
-                await v.set_mode("WARP")
+                await v.action.set_mode("WARP")
 
 
 async def test_no_ack_raises_command_timeout_after_retries():
@@ -191,7 +194,7 @@ async def test_no_ack_raises_command_timeout_after_retries():
             await v.wait_ready()
             await mock.stop()  # silent from now on
             with pytest.raises(CommandTimeout, match=r"arm: no COMMAND_ACK .* 2 attempt"):
-                await v.arm()
+                await v.action.arm()
 
 
 async def test_signed_vehicle_accepts_signed_commands_and_ignores_unsigned():
@@ -203,10 +206,10 @@ async def test_signed_vehicle_accepts_signed_commands_and_ignores_unsigned():
         async with MockVehicle(config) as mock:
             async with asyncio.timeout(10):
                 await signed.wait_ready()
-                await signed.set_mode("GUIDED")
-                await signed.arm()
+                await signed.action.set_mode("GUIDED")
+                await signed.action.arm()
             assert mock.state.armed
-            await signed.disarm()
+            await signed.action.disarm()
     async with Vehicle.connect(
         "udpin:127.0.0.1:0", command_timeout_s=0.1, command_attempts=2
     ) as unsigned:
@@ -216,7 +219,7 @@ async def test_signed_vehicle_accepts_signed_commands_and_ignores_unsigned():
             async with asyncio.timeout(10):
                 await unsigned.wait_ready()  # it can read the vehicle's signed telemetry...
                 with pytest.raises(CommandTimeout):
-                    await unsigned.arm()  # ... but its unsigned commands are dropped
+                    await unsigned.action.arm()  # ... but its unsigned commands are dropped
             assert not mock.state.armed
             assert mock.link.counters["bad"] >= 2
 
@@ -228,8 +231,8 @@ async def test_tcp_link_to_a_listening_mock():
         async with Vehicle.connect(f"tcp:127.0.0.1:{port}", command_timeout_s=0.5) as v:
             async with asyncio.timeout(20):
                 await fly_up(v, 3.0)
-                await v.land()
-            assert v.target_system == 3 and not v.telemetry.armed
+                await v.action.land()
+            assert v.target_system == 3 and not v.telemetry.latest.armed
 
 
 async def test_tcp_link_reconnects_when_the_vehicle_comes_back():
@@ -246,7 +249,7 @@ async def test_tcp_link_reconnects_when_the_vehicle_comes_back():
                 )
                 async with second:
                     await v.link.wait_for(lambda m: m.get_type() == "HEARTBEAT", timeout_s=10)
-                    await v.set_mode("GUIDED")
+                    await v.action.set_mode("GUIDED")
                     assert second.state.mode == "GUIDED"
             assert v.link.counters["tcp_reconnects"] >= 1
     finally:
@@ -262,7 +265,7 @@ async def test_udpin_listening_mock_answers_the_last_peer():
             v.link.send(v.link.mav.heartbeat_encode(18, 8, 0, 0, 4))
             async with asyncio.timeout(10):
                 await v.wait_ready()
-                await v.set_mode("GUIDED")
+                await v.action.set_mode("GUIDED")
             assert mock.state.mode == "GUIDED"
 
 
@@ -378,11 +381,11 @@ async def test_a_refused_takeoff_resend_counts_when_the_first_copy_took_effect(c
                 async with asyncio.timeout(15):
                     await v.wait_ready()
                     if climbs:
-                        await v.takeoff(2.0)
-                        assert v.telemetry.alt_rel_m >= 2.0 - v.alt_tolerance_m
+                        await v.action.takeoff(2.0)
+                        assert v.telemetry.latest.alt_rel_m >= 2.0 - v.alt_tolerance_m
                     else:
                         with pytest.raises(CommandError, match="MAV_RESULT_FAILED"):
-                            await v.takeoff(2.0)
+                            await v.action.takeoff(2.0)
             finally:
                 stop.set()
                 seen = await copter

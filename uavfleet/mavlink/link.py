@@ -6,7 +6,8 @@ with ``loop.add_reader`` (each wake-up drains up to ``_UDP_DRAIN`` datagrams, wh
 telemetry rate over a ``DatagramProtocol``'s one datagram per loop iteration), asyncio streams
 for TCP, and a raw-mode serial device (termios) watched the same way. Every decoded message goes
 through ONE dispatcher to the handlers registered with :meth:`MavlinkLink.add_handler`; waits
-(:meth:`MavlinkLink.wait_for`) and streams (:meth:`MavlinkLink.messages`) are handlers too, each
+(:meth:`MavlinkLink.wait_for`) and streams (:meth:`MavlinkLink.messages`, a
+:class:`~uavfleet.mavlink.stream.Stream`) are handlers too, each
 bounded in time or size.
 
 This is the only flight module that imports pymavlink. It sets ``MAVLINK20=1`` (unless the
@@ -33,12 +34,12 @@ from pymavlink.dialects.v20 import ardupilotmega as dialect
 
 from uavfleet.mavlink.endpoint import Endpoint
 from uavfleet.mavlink.errors import ConnectionTimeout, EndpointError, MavlinkError
+from uavfleet.mavlink.stream import Stream
 
 __all__ = [
     "UDP_RCVBUF_BYTES",
     "MavlinkLink",
     "Message",
-    "MessageStream",
     "dialect",
     "new_codec",
     "setup_signing",
@@ -78,53 +79,6 @@ def _reset_parser(mav: Any) -> None:
     mav.buf = bytearray()
     mav.buf_index = 0
     mav.expected_length = dialect.HEADER_LEN_V1 + 2
-
-
-class MessageStream:
-    """Messages matching a predicate, as an async iterator over a bounded queue.
-
-    When the consumer falls behind, the OLDEST message is dropped (``dropped`` counts them): a
-    telemetry reader always sees the newest data. Use ``async with`` or :meth:`close` to detach."""
-
-    def __init__(self, link: MavlinkLink, predicate: Predicate | None, maxsize: int) -> None:
-        self._queue: collections.deque[Message] = collections.deque(maxlen=max(1, maxsize))
-        self._event = asyncio.Event()
-        self._predicate = predicate
-        self.dropped = 0
-        self._closed = False
-        self._remove = link.add_handler(self._on_message)
-
-    def _on_message(self, msg: Message) -> None:
-        if self._predicate is not None and not self._predicate(msg):
-            return
-        if len(self._queue) == self._queue.maxlen:
-            self.dropped += 1
-        self._queue.append(msg)
-        self._event.set()
-
-    def __aiter__(self) -> MessageStream:
-        return self
-
-    async def __anext__(self) -> Message:
-        while not self._queue:
-            if self._closed:
-                raise StopAsyncIteration
-            self._event.clear()
-            await self._event.wait()
-        return self._queue.popleft()
-
-    def close(self) -> None:
-        """Stop receiving; a pending ``__anext__`` ends the iteration."""
-        if not self._closed:
-            self._closed = True
-            self._remove()
-            self._event.set()
-
-    async def __aenter__(self) -> MessageStream:
-        return self
-
-    async def __aexit__(self, *exc: object) -> None:
-        self.close()
 
 
 class MavlinkLink:
@@ -425,9 +379,20 @@ class MavlinkLink:
         finally:
             remove()
 
-    def messages(self, predicate: Predicate | None = None, *, maxsize: int = 256) -> MessageStream:
-        """An async iterator over incoming messages (optionally filtered), newest kept when full."""
-        return MessageStream(self, predicate, maxsize)
+    def messages(
+        self, predicate: Predicate | None = None, *, maxsize: int = 256
+    ) -> Stream[Message]:
+        """An async iterator over incoming messages (optionally filtered), newest kept when full;
+        ``close()`` it (or leave its ``async with``) to detach it."""
+        remove: list[Callable[[], None]] = []
+        stream: Stream[Message] = Stream(maxsize, on_close=lambda: remove[0]())
+
+        def on_message(msg: Message) -> None:
+            if predicate is None or predicate(msg):
+                stream.push(msg)
+
+        remove.append(self.add_handler(on_message))
+        return stream
 
     # ----------------------------------------------------------------------------- sending
     def send(self, msg: Message) -> bool:

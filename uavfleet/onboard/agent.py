@@ -317,10 +317,10 @@ class Agent:
                         # vehicle may still be booting: keep listening until our deadline.
                         await asyncio.sleep(cfg.telemetry_period_s)
                 # Ready (heartbeat, fix, home) can come before the first position report.
-                while not self._has_position(v.telemetry):  # noqa: ASYNC110 - telemetry is polled
+                while not self._has_position(v.telemetry.latest):  # noqa: ASYNC110 - telemetry is polled
                     await asyncio.sleep(cfg.telemetry_period_s / 4)
         except TimeoutError:
-            if v.link_age_s() > cfg.ready_timeout_s:
+            if v.telemetry.link_age_s() > cfg.ready_timeout_s:
                 raise AgentError(
                     f"no heartbeat from {cfg.endpoint} within {cfg.ready_timeout_s:g} s"
                 ) from None
@@ -328,7 +328,7 @@ class Agent:
                 f"{cfg.endpoint} answers but is not ready within {cfg.ready_timeout_s:g} s "
                 "(no GPS 3D fix or no home position)"
             ) from None
-        tel = v.telemetry
+        tel = v.telemetry.latest
         start = self._cell_of(tel.lat_deg, tel.lon_deg)
         if start is None:
             raise AgentError(
@@ -340,7 +340,7 @@ class Agent:
         self.decider.reset([start], seed=cfg.seed + cfg.vehicle_id)  # distinct draws per vehicle
         self.flog.write("phase", phase="takeoff", cell=start)
         await self._set_guided()
-        await self._command("arm", v.arm, done=lambda t: bool(t.armed))
+        await self._command("arm", v.action.arm, done=lambda t: bool(t.armed))
         await self._takeoff()
         self._airborne = True
         await self._arrive(start)
@@ -350,7 +350,7 @@ class Agent:
         to launch (best effort, bounded) rather than leave it hovering in GUIDED."""
         if not self._airborne:
             return
-        rtl = getattr(self.vehicle, "return_to_launch", None)
+        rtl = self.vehicle.action.return_to_launch
         if rtl is None:
             return
         try:
@@ -365,7 +365,7 @@ class Agent:
         self._mode_set_at = time.monotonic()
         await self._command(
             "set GUIDED mode",
-            lambda: self.vehicle.set_mode("GUIDED"),
+            lambda: self.vehicle.action.set_mode("GUIDED"),
             done=lambda t: str(t.mode) == "GUIDED",
         )
         self._mode_set_at = time.monotonic()
@@ -384,7 +384,7 @@ class Agent:
         deadline = time.monotonic() + cfg.command_timeout_s
         last: Exception | None = None
         while time.monotonic() < deadline:
-            if done is not None and done(self.vehicle.telemetry):
+            if done is not None and done(self.vehicle.telemetry.latest):
                 return
             try:
                 async with asyncio.timeout(max(0.1, deadline - time.monotonic())):
@@ -397,7 +397,7 @@ class Agent:
             except UavfleetError as exc:  # no ACK, not confirmed: try again
                 last = exc
                 await asyncio.sleep(cfg.telemetry_period_s)
-        if done is not None and done(self.vehicle.telemetry):
+        if done is not None and done(self.vehicle.telemetry.latest):
             return
         detail = f": {last}" if last is not None else ""
         raise AgentError(
@@ -418,12 +418,14 @@ class Agent:
         try:
             async with asyncio.timeout(cfg.takeoff_timeout_s):
                 try:
-                    await self._command("take-off", lambda: v.takeoff(cfg.alt_m), done=climbing)
+                    await self._command(
+                        "take-off", lambda: v.action.takeoff(cfg.alt_m), done=climbing
+                    )
                 except AgentError:
-                    if not climbing(v.telemetry):
+                    if not climbing(v.telemetry.latest):
                         raise
-                while float(v.telemetry.alt_rel_m) < cfg.alt_m - 1.0:
-                    if not v.telemetry.armed:
+                while float(v.telemetry.latest.alt_rel_m) < cfg.alt_m - 1.0:
+                    if not v.telemetry.latest.armed:
                         raise AgentError(f"vehicle {cfg.vehicle_id} disarmed during take-off")
                     await asyncio.sleep(cfg.telemetry_period_s / 2)
         except TimeoutError:
@@ -582,7 +584,9 @@ class Agent:
         try:
             async with asyncio.timeout(self.cfg.goto_timeout_s):
                 await self._guarded(
-                    self.vehicle.goto(lat, lon, self.cfg.alt_m, radius_m=self.cfg.arrival_radius_m)
+                    self.vehicle.action.goto(
+                        lat, lon, self.cfg.alt_m, radius_m=self.cfg.arrival_radius_m
+                    )
                 )
         except TimeoutError:
             if self._link_age() > self.cfg.link_timeout_s:
@@ -642,11 +646,11 @@ class Agent:
             async with asyncio.timeout(self.cfg.land_timeout_s):
                 await self._command(
                     "land",
-                    lambda: v.set_mode("LAND"),
+                    lambda: v.action.set_mode("LAND"),
                     done=lambda t: str(t.mode) == "LAND" or not bool(t.armed),
                 )
                 while True:
-                    tel = v.telemetry
+                    tel = v.telemetry.latest
                     on_ground = (
                         int(getattr(tel, "landed_state", 0)) == 1
                     )  # MAV_LANDED_STATE_ON_GROUND
@@ -657,8 +661,8 @@ class Agent:
             raise AgentError(
                 f"vehicle {self.cfg.vehicle_id} did not land within {self.cfg.land_timeout_s:g} s"
             ) from None
-        if v.telemetry.armed:
-            await self._command("disarm", v.disarm, done=lambda t: not bool(t.armed))
+        if v.telemetry.latest.armed:
+            await self._command("disarm", v.action.disarm, done=lambda t: not bool(t.armed))
         self._landed(at_base=True)
 
     def _landed(self, *, at_base: bool) -> None:
@@ -672,7 +676,7 @@ class Agent:
         """The autopilot is bringing the vehicle down: wait (bounded) until it has disarmed."""
         deadline = time.monotonic() + self.cfg.land_timeout_s
         while time.monotonic() < deadline:
-            tel = self.vehicle.telemetry
+            tel = self.vehicle.telemetry.latest
             if not tel.armed and self._link_age() < self.cfg.link_timeout_s:
                 self._landed(at_base=self._at_base(tel))
                 return
@@ -704,7 +708,7 @@ class Agent:
                 )
             await asyncio.sleep(self.cfg.telemetry_period_s)
         self._link_lost_since = None
-        tel = self.vehicle.telemetry
+        tel = self.vehicle.telemetry.latest
         self.flog.write("link", what="back", mode=tel.mode, armed=tel.armed)
         if not tel.armed:
             self._landed(at_base=self._at_base(tel))
@@ -724,7 +728,7 @@ class Agent:
         next_log = 0.0
         while True:
             now = time.monotonic()
-            tel = self.vehicle.telemetry
+            tel = self.vehicle.telemetry.latest
             age = self._link_age()
             if age > cfg.link_timeout_s:
                 if self._link_lost_since is None and self._airborne:
@@ -777,7 +781,7 @@ class Agent:
     # ------------------------------------------------------------------ helpers
 
     def _link_age(self) -> float:
-        return float(self.vehicle.link_age_s())
+        return float(self.vehicle.telemetry.link_age_s())
 
     def _cell_of(self, lat_deg: float, lon_deg: float) -> Cell | None:
         cell = self.area.latlon_to_cell(lat_deg, lon_deg)
@@ -800,7 +804,7 @@ class Agent:
             self.flog.write("phase", phase=phase, **fields)
 
     async def _publish(self) -> None:
-        tel = self.vehicle.telemetry
+        tel = self.vehicle.telemetry.latest
         assert self.cell is not None
         state = self._make_state(
             vehicle_id=self.cfg.vehicle_id,
@@ -817,7 +821,7 @@ class Agent:
         s = self.summary
         s.cells_visited = len(self._visited)
         s.coverage = round(self.mesh.fusion.coverage(self.grid.area_obstacles), 4)
-        tel = self.vehicle.telemetry
+        tel = self.vehicle.telemetry.latest
         s.battery_end_pct = getattr(tel, "battery_remaining_pct", None) if tel else None
         s.distance_m = round(s.distance_m, 2)
         if self._decide_ms:

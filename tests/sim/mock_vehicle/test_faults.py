@@ -46,7 +46,7 @@ async def test_loss_in_total_means_no_command_is_ever_answered():
         async with asyncio.timeout(10):
             await v.wait_ready()  # telemetry still flows out
             with pytest.raises(CommandTimeout):
-                await v.set_mode("GUIDED")
+                await v.action.set_mode("GUIDED")
         assert mock.counters["dropped_in"] >= 3
         assert mock.counters["commands"] == 0
 
@@ -60,7 +60,7 @@ async def test_partial_loss_in_is_survived_by_retries():
         async with asyncio.timeout(30):
             await fly_up(v, 3.0)
             lat, lon = offset(v, 15.0, 0.0)
-            await v.goto(lat, lon, 3.0)  # position targets are re-sent until arrival
+            await v.action.goto(lat, lon, 3.0)  # position targets are re-sent until arrival
         assert mock.counters["dropped_in"] > 0
 
 
@@ -97,13 +97,13 @@ async def test_gps_loss_refuses_arming_then_recovers():
     async with vehicle_and_mock(faults=Faults(gps_loss=(0.0, 4.0)), time_scale=10.0) as (v, mock):
         async with asyncio.timeout(20):
             await v.link.wait_for(lambda m: m.get_type() == "GPS_RAW_INT", timeout_s=2)
-            assert v.telemetry.gps_fix < GpsFix.FIX_3D
+            assert v.telemetry.latest.gps_fix < GpsFix.FIX_3D
             with pytest.raises(CommandError) as refused:
-                await v.arm()
+                await v.action.arm()
             assert refused.value.result == M.MAV_RESULT_FAILED
             await v.wait_ready()  # the fix comes back after 4 simulated seconds
             assert mock.state.sim_time_s >= 4.0
-            await v.arm()
+            await v.action.arm()
 
 
 async def test_gps_loss_in_flight_lands_and_interrupts_goto():
@@ -113,10 +113,10 @@ async def test_gps_loss_in_flight_lands_and_interrupts_goto():
             assert mock.state.sim_time_s < 10.0
             lat, lon = offset(v, 0.0, 500.0)
             with pytest.raises(FlightInterrupted) as interrupted:
-                await v.goto(lat, lon, 5.0)
+                await v.action.goto(lat, lon, 5.0)
             assert interrupted.value.mode == "LAND"
-            await v.wait_landed()
-        assert v.telemetry.gps_fix == GpsFix.NO_FIX and not mock.state.armed
+            await v.action.wait_landed()
+        assert v.telemetry.latest.gps_fix == GpsFix.NO_FIX and not mock.state.armed
 
 
 async def test_battery_failsafe_at_switches_to_rtl_and_lands_home():
@@ -125,11 +125,11 @@ async def test_battery_failsafe_at_switches_to_rtl_and_lands_home():
             await fly_up(v, 5.0)
             lat, lon = offset(v, 0.0, 500.0)
             with pytest.raises(FlightInterrupted) as interrupted:
-                await v.goto(lat, lon, 5.0)
+                await v.action.goto(lat, lon, 5.0)
             assert interrupted.value.mode == "RTL"
-            assert v.telemetry.battery_remaining_pct > 50  # early: not a real low battery
-            await v.wait_landed()
-        t = v.telemetry
+            assert v.telemetry.latest.battery_remaining_pct > 50  # early: not a real low battery
+            await v.action.wait_landed()
+        t = v.telemetry.latest
         assert ground_distance_m(t.lat_deg, t.lon_deg, t.home.lat_deg, t.home.lon_deg) < 1.0
         assert m.state.failsafe and not m.state.armed
 
@@ -142,13 +142,13 @@ async def test_low_battery_failsafe_triggers_rtl():
             await fly_up(v, 5.0)
             lat, lon = offset(v, 300.0, 0.0)
             with pytest.raises(FlightInterrupted, match="RTL"):
-                await v.goto(lat, lon, 5.0)
-            assert v.telemetry.battery_remaining_pct <= 21
-            await v.wait_landed()
+                await v.action.goto(lat, lon, 5.0)
+            assert v.telemetry.latest.battery_remaining_pct <= 21
+            await v.action.wait_landed()
         assert mock.state.mode == "RTL"
         with pytest.raises(CommandError):  # and it will not arm again on a flat battery
             async with asyncio.timeout(5):
-                await v.arm()
+                await v.action.arm()
 
 
 async def test_crash_goes_silent_for_good():
@@ -161,11 +161,11 @@ async def test_crash_goes_silent_for_good():
             await fly_up(v, 5.0)
             lat, lon = offset(v, 0.0, 500.0)
             with pytest.raises(ConnectionTimeout, match="no telemetry"):
-                await v.goto(lat, lon, 5.0)
+                await v.action.goto(lat, lon, 5.0)
             assert mock.state.crashed
-            assert v.link_age_s() >= 0.5
+            assert v.telemetry.link_age_s() >= 0.5
             with pytest.raises(CommandTimeout):
-                await v.set_mode("RTL")
+                await v.action.set_mode("RTL")
 
 
 def test_fault_validation():

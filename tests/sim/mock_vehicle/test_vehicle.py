@@ -224,14 +224,14 @@ async def test_reposition_flies_in_guided():
     async with vehicle_and_mock() as (v, mock):
         async with asyncio.timeout(20):
             await fly_up(v, 4.0)
-            await v.set_mode("LOITER")
+            await v.action.set_mode("LOITER")
             lat, lon = offset(v, -20.0, 10.0)
             v.target_component = 1
-            await v.command_long(
+            await v.commands.run(
                 "reposition", M.MAV_CMD_DO_REPOSITION, -1, 1, 0, math.nan, lat, lon, 6
             )
             assert mock.state.mode == "GUIDED"
-            await v.goto(lat, lon, 6.0)
+            await v.action.goto(lat, lon, 6.0)
 
 
 async def test_disarm_refused_in_flight_unless_forced():
@@ -241,8 +241,8 @@ async def test_disarm_refused_in_flight_unless_forced():
             from uavfleet.mavlink import CommandError
 
             with pytest.raises(CommandError, match="disarm"):
-                await v.disarm()
-            await v.disarm(force=True)
+                await v.action.disarm()
+            await v.action.disarm(force=True)
             assert not mock.state.armed and mock.state.alt_rel_m == 0
 
 
