@@ -4,6 +4,7 @@ Vehicle facade, real Zenoh mesh sessions on loopback, real area files."""
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import socket
 import subprocess
 import sys
@@ -16,8 +17,10 @@ from uavfleet.core import UavfleetError
 from uavfleet.core.ports import free_port
 from uavfleet.fusion.config import MeshConfig
 from uavfleet.geo import Area
+from uavfleet.onboard.battery import BatteryConfig
 from uavfleet.onboard.flightlog import read_flight_log
 from uavfleet.onboard.runner import FlyOptions, fly
+from uavfleet.onboard.settings import FlightSettings
 
 pytestmark = pytest.mark.zenoh
 SCALE = 20.0
@@ -40,8 +43,8 @@ def options(
             lease_s=2.0,
         ),
         log_path=str(tmp_path / f"uav_{i}.jsonl"),
-        agent={"wait_s": 0.5 / SCALE, "ready_timeout_s": 10.0, **agent},
-        battery={"landing_s": 25.0 / SCALE},
+        flight=FlightSettings(**{"wait_s": 0.5 / SCALE, "ready_timeout_s": 10.0, **agent}),
+        battery=BatteryConfig(landing_s=25.0 / SCALE),
     )
 
 
@@ -139,7 +142,7 @@ async def test_no_heartbeat_is_a_one_line_error(small_area, tmp_path):
     opts = options(
         small_area, 0, 1, free_port(socket.SOCK_DGRAM), [free_port(socket.SOCK_STREAM)], tmp_path
     )
-    opts = FlyOptions(**{**opts.__dict__, "agent": {"ready_timeout_s": 1.0}})
+    opts = dataclasses.replace(opts, flight=FlightSettings(ready_timeout_s=1.0))
     with pytest.raises(UavfleetError, match=r"no heartbeat from udpin:127\.0\.0\.1:\d+ within 1 s"):
         await fly(opts)
 

@@ -17,9 +17,13 @@ import os
 import signal
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from uavfleet.core import UavfleetError
+
+if TYPE_CHECKING:
+    from uavfleet.onboard.runner import FlyOptions
+    from uavfleet.onboard.settings import FlightSummary
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -71,9 +75,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--summary", help="also write the end summary to this JSON file")
 
 
-def options_from(args: argparse.Namespace) -> object:
+def options_from(args: argparse.Namespace) -> FlyOptions:
     from uavfleet.fusion.config import MeshConfig
+    from uavfleet.onboard.battery import BatteryConfig
     from uavfleet.onboard.runner import FlyOptions
+    from uavfleet.onboard.settings import FlightSettings
 
     if not 0 <= args.vehicle_id < args.uavs:
         raise UavfleetError(
@@ -112,25 +118,25 @@ def options_from(args: argparse.Namespace) -> object:
         source_system=args.source_system,
         patience=args.patience,
         target_resend_s=args.target_resend_s,
-        agent={
-            "base_alt_m": args.alt_m,
-            "alt_separation_m": args.alt_sep_m,
-            "ready_timeout_s": args.ready_timeout_s,
-            "link_timeout_s": args.link_timeout_s,
-            "goto_timeout_s": args.goto_timeout_s,
-            "wait_s": args.wait_s,
-            "seed": args.seed,
-        },
-        battery={"reserve_pct": args.reserve_pct, "landing_s": args.landing_s},
+        flight=FlightSettings(
+            base_alt_m=args.alt_m,
+            alt_separation_m=args.alt_sep_m,
+            ready_timeout_s=args.ready_timeout_s,
+            link_timeout_s=args.link_timeout_s,
+            goto_timeout_s=args.goto_timeout_s,
+            wait_s=args.wait_s,
+            seed=args.seed,
+        ),
+        battery=BatteryConfig(reserve_pct=args.reserve_pct, landing_s=args.landing_s),
     )
 
 
-async def _fly_until_stopped(options: object) -> Any:
+async def _fly_until_stopped(options: FlyOptions) -> FlightSummary:
     """Fly; SIGTERM cancels the mission like Ctrl-C does (the agent then hands the vehicle to
     its autopilot's return to launch)."""
     from uavfleet.onboard.runner import fly
 
-    task = asyncio.ensure_future(fly(options))  # type: ignore[arg-type]
+    task = asyncio.ensure_future(fly(options))
     loop = asyncio.get_running_loop()
     with contextlib.suppress(NotImplementedError, RuntimeError):
         loop.add_signal_handler(signal.SIGTERM, task.cancel)

@@ -14,15 +14,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from uavfleet.onboard.agent import Agent, AgentConfig, FlightSummary
+from uavfleet.onboard.agent import Agent
 from uavfleet.onboard.area_grid import AgentGrid, make_grid
 from uavfleet.onboard.battery import BatteryConfig, BatteryMonitor
 from uavfleet.onboard.decide import Decider, frontier_fallback
 from uavfleet.onboard.flightlog import FlightLog
 from uavfleet.onboard.policy_source import LoadedPolicy, load_policy
+from uavfleet.onboard.settings import AgentConfig, FlightSettings, FlightSummary
 
 if TYPE_CHECKING:  # importing uavfleet.fusion loads zenoh: only fly() needs it
     from uavfleet.fusion.config import MeshConfig
+    from uavfleet.geo import Area
 
 log = logging.getLogger(__name__)
 
@@ -47,15 +49,15 @@ class FlyOptions:
     source_system: int = 254
     source_component: int = 191
     patience: int = 5
-    agent: dict[str, float | int | str] = field(default_factory=dict)
-    """Extra :class:`AgentConfig` fields (altitudes, timeouts, pauses)."""
-    battery: dict[str, float] = field(default_factory=dict)
-    """Extra :class:`BatteryConfig` fields."""
+    flight: FlightSettings = field(default_factory=FlightSettings)
+    """Altitudes, timeouts, pauses."""
+    battery: BatteryConfig = field(default_factory=BatteryConfig)
+    """The return-by-battery model (reserve, landing time, priors)."""
     target_resend_s: float = 1.0
     """How often a goto re-sends its position target (a lost one costs this long)."""
 
 
-def prepare_grid(area_path: str, loaded: LoadedPolicy) -> tuple[object, AgentGrid]:
+def prepare_grid(area_path: str, loaded: LoadedPolicy) -> tuple[Area, AgentGrid]:
     """Load the area and place it on the policy's grid (refusing one that does not fit)."""
     from uavfleet.geo import Area
 
@@ -74,12 +76,7 @@ async def fly(options: FlyOptions) -> FlightSummary:
 
     loaded = load_policy(options.policy)
     area, grid = prepare_grid(options.area, loaded)
-    cfg = AgentConfig(
-        vehicle_id=options.vehicle_id,
-        num_agents=options.num_agents,
-        endpoint=options.vehicle,
-        **options.agent,  # type: ignore[arg-type]
-    )
+    cfg = AgentConfig(options.vehicle_id, options.num_agents, options.vehicle, options.flight)
     mesh_cfg = dataclasses.replace(
         options.mesh,
         vehicle_id=options.vehicle_id,
@@ -87,7 +84,7 @@ async def fly(options: FlyOptions) -> FlightSummary:
         shape=grid.area_shape,
     )
     decider = Decider(grid, loaded.policy, frontier_fallback(options.patience), options.num_agents)
-    battery = BatteryMonitor(BatteryConfig(**options.battery))
+    battery = BatteryMonitor(options.battery)
     with FlightLog(options.log_path, options.vehicle_id) as flog:
         flog.write(
             "start",
@@ -108,14 +105,17 @@ async def fly(options: FlyOptions) -> FlightSummary:
                     source_system=options.source_system,
                     source_component=options.source_component,
                     signing_key=options.signing_key,
-                    link_timeout_s=cfg.link_timeout_s,
+                    link_timeout_s=options.flight.link_timeout_s,
+                    # The agent asks once: the facade retries until the command deadline.
+                    command_attempts=None,
+                    command_deadline_s=options.flight.command_timeout_s,
                     resend_target_s=options.target_resend_s,
                 )
             )
             mesh = await stack.enter_async_context(Mesh.open(mesh_cfg))
             agent = Agent(
                 cfg,
-                area=area,  # type: ignore[arg-type]
+                area=area,
                 decider=decider,
                 vehicle=vehicle,
                 mesh=mesh,

@@ -1,0 +1,87 @@
+"""What one agent is told (its identity and flight settings) and what it reports (the summary)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+
+@dataclass(frozen=True, slots=True)
+class FlightSettings:
+    """The tunables of one mission (altitudes, timeouts, pauses); ``uavfleet fly`` flags."""
+
+    base_alt_m: float = 20.0
+    """Altitude of layer 0, above home."""
+    alt_separation_m: float = 3.0
+    """Extra altitude per vehicle id: each vehicle flies its own layer."""
+    ready_timeout_s: float = 30.0
+    command_timeout_s: float = 15.0
+    """Longest one vehicle command may take, every resend included (the facade's deadline)."""
+    takeoff_timeout_s: float = 60.0
+    goto_timeout_s: float = 60.0
+    """Longest a one-cell hop may take before the agent gives up on the vehicle."""
+    land_timeout_s: float = 180.0
+    link_timeout_s: float = 5.0
+    """Vehicle silence after which the agent calls the link lost and returns."""
+    link_lost_abort_s: float = 120.0
+    """Silence after which the agent gives up and leaves the vehicle to its failsafe."""
+    wait_s: float = 0.5
+    """Pause after a WAIT decision or a refused claim."""
+    claim_settle_s: float = 0.02
+    """Pause between claiming a cell and flying there, to detect a simultaneous claim."""
+    return_wait_limit: int = 6
+    """Consecutive waits on the way home after which teammates' cells no longer block (the
+    altitude layers keep vehicles apart)."""
+    arrival_radius_m: float = 1.0
+    position_log_period_s: float = 1.0
+    max_decisions: int | None = None
+    """Decision budget (None: 20 per free cell); when spent, the vehicle returns."""
+    seed: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class AgentConfig:
+    """One vehicle of a fleet and how it flies."""
+
+    vehicle_id: int
+    """This vehicle's index in the fleet (0..N-1): its row of the visit maps."""
+    num_agents: int
+    """Fleet size."""
+    endpoint: str = "the vehicle"
+    """The vehicle's endpoint text, for error messages."""
+    flight: FlightSettings = field(default_factory=FlightSettings)
+
+    @property
+    def alt_m(self) -> float:
+        """This vehicle's own altitude layer."""
+        return self.flight.base_alt_m + self.flight.alt_separation_m * self.vehicle_id
+
+
+@dataclass
+class FlightSummary:
+    """The end-of-mission figures of one vehicle (also the log's ``summary`` record)."""
+
+    vehicle: int
+    decisions: int = 0
+    moves: int = 0
+    waits: int = 0
+    fallback_decisions: int = 0
+    illegal_policy_actions: int = 0
+    claims_refused: int = 0
+    cells_visited: int = 0
+    new_cells: int = 0
+    cells: list[list[int]] = field(default_factory=list)
+    return_reason: str | None = None
+    landed: bool = False
+    landed_at_base: bool = False
+    coverage: float = 0.0
+    mission_time_s: float | None = None
+    distance_m: float = 0.0
+    battery_start_pct: float | None = None
+    battery_end_pct: float | None = None
+    decide_ms_median: float | None = None
+    decide_ms_max: float | None = None
+    error: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
