@@ -29,11 +29,10 @@ import asyncio
 import contextlib
 import time
 from collections.abc import Awaitable, Callable
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any
 
 from uavfleet.core import Cell, UavfleetError
-from uavfleet.mavlink.errors import CommandError, FlightInterrupted, MavlinkError
-from uavfleet.mavlink.telemetry import LandedState, Telemetry
+from uavfleet.mavlink.telemetry import Telemetry
 from uavfleet.onboard.battery import BatteryMonitor
 from uavfleet.onboard.decide import Decider
 from uavfleet.onboard.errors import AgentError
@@ -41,13 +40,16 @@ from uavfleet.onboard.events import AutopilotTookOver, Event, Inbox, LinkBack, L
 from uavfleet.onboard.flightlog import FlightLog
 from uavfleet.onboard.navigator import Navigator
 from uavfleet.onboard.phases import FlightPhase, PhaseMachine
+from uavfleet.onboard.pilot import Pilot
 from uavfleet.onboard.protocols import AreaLike, MeshLike, VehicleLike
 from uavfleet.onboard.settings import AgentConfig, FlightSettings, FlightSummary
 from uavfleet.onboard.watchdog import Watchdog
 
+if TYPE_CHECKING:
+    from uavfleet.fusion.codec import VehicleState
+
 __all__ = ["Agent", "AgentConfig", "AgentError", "FlightPhase", "FlightSettings", "FlightSummary"]
 
-T = TypeVar("T")
 P = FlightPhase
 
 
@@ -64,7 +66,7 @@ class Agent:
         mesh: MeshLike,
         flight_log: FlightLog,
         battery: BatteryMonitor | None = None,
-        make_state: Callable[..., Any] | None = None,
+        make_state: Callable[..., VehicleState] | None = None,
     ) -> None:
         self.cfg = config
         self.inbox = Inbox()
@@ -78,6 +80,7 @@ class Agent:
         self._make_state = make_state or _default_state_factory()
         self.summary = FlightSummary(vehicle=config.vehicle_id)
         self.machine = PhaseMachine(flight_log)
+        self.pilot = Pilot(vehicle, config, flight_log)
         self.nav = Navigator(
             config,
             decider=decider,
@@ -120,13 +123,15 @@ class Agent:
             # Stopped from outside (SIGTERM, Ctrl-C): do not leave the vehicle hovering.
             self.summary.error = "stopped"
             airborne = self._abort()
-            with contextlib.suppress(BaseException):
-                await asyncio.shield(self._abandon(airborne))
+            if airborne:
+                with contextlib.suppress(BaseException):
+                    await asyncio.shield(self.pilot.abandon())
             raise
         except UavfleetError as exc:
             self.summary.error = str(exc)
             self.flog.write("error", message=str(exc))
-            await self._abandon(self._abort(reason="error"))
+            if self._abort(reason="error"):
+                await self.pilot.abandon()
             raise
         finally:
             if t_start is not None and self.summary.landed:
@@ -198,74 +203,24 @@ class Agent:
     # ------------------------------------------------------------------ preflight, take-off
 
     async def _preflight(self) -> None:
-        cfg, fs, tel = self.cfg, self.fs, self.vehicle.telemetry
-        try:
-            async with asyncio.timeout(fs.ready_timeout_s):
-                await self.vehicle.wait_ready()
-        except TimeoutError:
-            if tel.link_age_s() > fs.ready_timeout_s:
-                raise self._error(
-                    f"no heartbeat from {cfg.endpoint} within {fs.ready_timeout_s:g} s"
-                ) from None
-            raise self._error(
-                f"{cfg.endpoint} answers but is not ready within {fs.ready_timeout_s:g} s "
-                "(no GPS 3D fix or no home position)"
-            ) from None
-        t = tel.latest
+        t = await self.pilot.wait_ready()
         start = self.nav.cell_of(t.lat_deg, t.lon_deg)
         if start is None:
-            raise self._error(
-                f"vehicle {cfg.vehicle_id} is at {t.lat_deg:.6f}, {t.lon_deg:.6f}, outside "
+            raise self.pilot.error(
+                f"vehicle {self.cfg.vehicle_id} is at {t.lat_deg:.6f}, {t.lon_deg:.6f}, outside "
                 "the area (or on a no-fly cell): move it into the area or fix the area file"
             )
         self.cell = self._launch = start
         self.summary.battery_start_pct = t.battery_remaining_pct
-        self.nav.decider.reset([start], seed=fs.seed + cfg.vehicle_id)  # distinct per vehicle
+        # Distinct draws per vehicle.
+        self.nav.decider.reset([start], seed=self.fs.seed + self.cfg.vehicle_id)
 
     async def _take_off(self) -> None:
         assert self.cell is not None
         self.machine.to(P.TAKEOFF, cell=self.cell)
-        action = self.vehicle.action
-        await self._ask("set GUIDED mode", action.set_mode("GUIDED"))
-        await self._ask("arm", action.arm())
-        try:
-            async with asyncio.timeout(self.fs.takeoff_timeout_s):
-                await self._ask("take-off", action.takeoff(self.cfg.alt_m))
-        except TimeoutError:
-            raise self._error(
-                f"vehicle {self.cfg.vehicle_id} did not reach {self.cfg.alt_m:g} m within "
-                f"{self.fs.takeoff_timeout_s:g} s of take-off"
-            ) from None
+        await self.pilot.take_off()
         self.machine.to(P.EXPLORING)
         await self._arrive(self.cell)
-
-    async def _ask(self, what: str, command: Awaitable[T]) -> T:
-        """One vehicle command (the facade retries); its failure as an :class:`AgentError` that
-        keeps the facade's error as ``cause``."""
-        vid = self.cfg.vehicle_id
-        try:
-            return await command
-        except CommandError as exc:
-            raise self._error(f"{what} refused by vehicle {vid}: {exc}", exc) from exc
-        except FlightInterrupted as exc:
-            raise self._error(f"{what} interrupted on vehicle {vid}: {exc}", exc) from exc
-        except MavlinkError as exc:
-            raise self._error(f"{what}: no answer from vehicle {vid}: {exc}", exc) from exc
-
-    def _error(self, message: str, cause: UavfleetError | None = None) -> AgentError:
-        return AgentError(message, vehicle_id=self.cfg.vehicle_id, cause=cause)
-
-    async def _abandon(self, airborne: bool) -> None:
-        """The mission failed with the vehicle in the air: hand it to the autopilot's own return
-        to launch (best effort, bounded) rather than leave it hovering in GUIDED."""
-        if not airborne:
-            return
-        try:
-            async with asyncio.timeout(self.fs.command_timeout_s):
-                await self.vehicle.action.return_to_launch(wait=False)
-            self.flog.write("autopilot", what="rtl-commanded", note="mission abandoned")
-        except (TimeoutError, UavfleetError) as exc:
-            self.flog.write("autopilot", what="rtl-failed", message=str(exc))
 
     # ------------------------------------------------------------------ exploring, returning
 
@@ -308,29 +263,14 @@ class Agent:
 
     async def _fly_to(self, cell: Cell) -> bool:
         """One hop; whether the vehicle arrived. A silent link is the watchdog's to report (its
-        LinkLost ends the hop); the vehicle leaving GUIDED under it is the autopilot taking over."""
+        LinkLost ends the hop meanwhile); the vehicle leaving GUIDED is the autopilot's doing."""
         lat, lon = self.area.cell_to_latlon(cell)
-        fs, tel = self.fs, self.vehicle.telemetry
-        try:
-            async with asyncio.timeout(fs.goto_timeout_s):
-                await self.vehicle.action.goto(
-                    lat, lon, self.cfg.alt_m, radius_m=fs.arrival_radius_m
-                )
-            return True
-        except FlightInterrupted as exc:
-            self._on_event(AutopilotTookOver(exc.mode))
-            return False
-        except TimeoutError:
-            if tel.link_age_s() <= fs.link_timeout_s:
-                raise self._error(
-                    f"vehicle {self.cfg.vehicle_id} did not reach cell {list(cell)} within "
-                    f"{fs.goto_timeout_s:g} s"
-                ) from None
-        except UavfleetError as exc:
-            if tel.link_age_s() <= fs.link_timeout_s:
-                raise self._error(f"goto cell {list(cell)} failed: {exc}", exc) from exc
-        await asyncio.sleep(fs.link_timeout_s)  # the watchdog's LinkLost ends the hop meanwhile
-        return False
+        hop = await self.pilot.fly_to(lat, lon, [int(cell[0]), int(cell[1])])
+        if hop.interrupted is not None:
+            self._on_event(AutopilotTookOver(hop.interrupted))
+        elif not hop.arrived:
+            await asyncio.sleep(self.fs.link_timeout_s)
+        return hop.arrived
 
     async def _arrive(self, cell: Cell) -> None:
         new = not bool(self.mesh.fusion.explored[cell])
@@ -355,7 +295,7 @@ class Agent:
             async with asyncio.timeout(max(0.0, left)):
                 await self.inbox.next(LinkBack)  # nothing else matters while it is silent
         except TimeoutError:
-            raise self._error(
+            raise self.pilot.error(
                 f"vehicle {self.cfg.vehicle_id}: link lost for {fs.link_lost_abort_s:g} s; "
                 "the autopilot's failsafe has it"
             ) from None
@@ -364,7 +304,7 @@ class Agent:
         if not t.armed:
             self._landed(at_base=self._at_base(t))
             return
-        await self._ask("set GUIDED mode", self.vehicle.action.set_mode("GUIDED"))
+        await self.pilot.ask("set GUIDED mode", self.vehicle.action.set_mode("GUIDED"))
         here = self.nav.cell_of(t.lat_deg, t.lon_deg)
         if here is not None:
             self.cell = here
@@ -372,39 +312,11 @@ class Agent:
 
     async def _wait_autopilot_landing(self) -> None:
         """``failsafe``: the autopilot is bringing the vehicle down; wait until it disarms."""
-        tel, fs = self.vehicle.telemetry, self.fs
-        try:
-            t = await tel.wait_for(
-                lambda t: not t.armed and tel.link_age_s() < fs.link_timeout_s,
-                what="autopilot landing",
-                timeout_s=fs.land_timeout_s,
-                silence_ok=True,
-            )
-        except MavlinkError:
-            raise self._error(
-                f"vehicle {self.cfg.vehicle_id} was not seen landed within "
-                f"{fs.land_timeout_s:g} s of the autopilot taking over"
-            ) from None
-        self._landed(at_base=self._at_base(t))
+        self._landed(at_base=self._at_base(await self.pilot.wait_autopilot_landing()))
 
     async def _land(self) -> None:
-        """``landing``: LAND mode (what NAV_LAND does on ArduCopter), then wait until the
-        vehicle is down and disarmed (it disarms itself after touch-down; else we disarm)."""
-        action, tel = self.vehicle.action, self.vehicle.telemetry
-
-        def down(t: Telemetry) -> bool:
-            return not t.armed or (t.landed_state == LandedState.ON_GROUND and t.alt_rel_m < 0.5)
-
-        try:
-            async with asyncio.timeout(self.fs.land_timeout_s):
-                await self._ask("land", action.set_mode("LAND"))
-                await tel.wait_for(down, what="landing", silence_ok=True)
-        except TimeoutError:
-            raise self._error(
-                f"vehicle {self.cfg.vehicle_id} did not land within {self.fs.land_timeout_s:g} s"
-            ) from None
-        if tel.latest.armed:
-            await self._ask("disarm", action.disarm())
+        """``landing``: over the base, land and disarm."""
+        await self.pilot.land()
         self._landed(at_base=True)
 
     def _landed(self, *, at_base: bool) -> None:
@@ -444,7 +356,7 @@ class Agent:
         s.decide_ms_median, s.decide_ms_max = self.nav.decide_ms_stats()
 
 
-def _default_state_factory() -> Callable[..., Any]:
+def _default_state_factory() -> Callable[..., VehicleState]:
     """The mesh's own state message type (imported late: the decision core and its tests do not
     need the mesh installed)."""
     from uavfleet.fusion.codec import VehicleState
