@@ -14,6 +14,7 @@ from uavfleet.mavlink import (
     GpsFix,
     LandedState,
     MavlinkError,
+    Outcome,
     Vehicle,
     ground_distance_m,
 )
@@ -381,7 +382,8 @@ async def test_a_refused_takeoff_resend_counts_when_the_first_copy_took_effect(c
                 async with asyncio.timeout(15):
                     await v.wait_ready()
                     if climbs:
-                        await v.action.takeoff(2.0)
+                        result = await v.action.takeoff(2.0)
+                        assert (result.outcome, result.attempts) == (Outcome.TOOK_EFFECT, 2)
                         assert v.telemetry.latest.alt_rel_m >= 2.0 - v.alt_tolerance_m
                     else:
                         with pytest.raises(CommandError, match="MAV_RESULT_FAILED"):

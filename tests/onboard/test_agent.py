@@ -17,6 +17,7 @@ from uavfleet.core import UavfleetError
 from uavfleet.core.ports import free_port
 from uavfleet.fusion.config import MeshConfig
 from uavfleet.geo import Area
+from uavfleet.mavlink import CommandError
 from uavfleet.onboard.battery import BatteryConfig
 from uavfleet.onboard.flightlog import read_flight_log
 from uavfleet.onboard.runner import FlyOptions, fly
@@ -154,6 +155,12 @@ async def test_arming_refused_is_a_clear_error(small_area, tmp_path):
     )
     assert isinstance(err, UavfleetError)
     assert "arm refused by vehicle 0" in str(err) and "MAV_RESULT_FAILED" in str(err)
+    # The facade's error keeps its structure under the agent's one-line one.
+    assert isinstance(err.cause, CommandError) and (err.cause.command, err.cause.result) == (
+        "arm",
+        4,
+    )
+    assert err.vehicle_id == 0
 
 
 def fly_cli(area: object, policy: object) -> subprocess.CompletedProcess[str]:
