@@ -1,7 +1,7 @@
 """MAVLink for the onboard agent: endpoint strings, the asyncio link, the ``Vehicle`` facade
 (its plugins: ``vehicle.telemetry``, ``vehicle.action``; one command policy).
 
-Importing this package imports pymavlink (through :mod:`uavfleet.mavlink.link`, which sets
+Importing this package imports pymavlink (through :mod:`uavfleet.mavlink.codec`, which sets
 ``MAVLINK20=1`` first); the endpoint, errors, modes and telemetry modules do not.
 """
 

@@ -7,13 +7,11 @@ telemetry rate over a ``DatagramProtocol``'s one datagram per loop iteration), a
 for TCP, and a raw-mode serial device (termios) watched the same way. Every decoded message goes
 through ONE dispatcher to the handlers registered with :meth:`MavlinkLink.add_handler`; waits
 (:meth:`MavlinkLink.wait_for`) and streams (:meth:`MavlinkLink.messages`, a
-:class:`~uavfleet.mavlink.stream.Stream`) are handlers too, each
-bounded in time or size.
+:class:`~uavfleet.mavlink.stream.Stream`) are handlers too, each bounded in time or size.
 
-This is the only flight module that imports pymavlink. It sets ``MAVLINK20=1`` (unless the
-environment already says otherwise) before importing pymavlink, because ``pymavlink.mavutil`` picks
-its dialect at import time and would otherwise speak MAVLink 1 to anything else in this process
-that uses it; the link itself always uses the MAVLink 2 ``ardupilotmega`` dialect directly.
+The codec (pymavlink's dialect, signing) lives in :mod:`uavfleet.mavlink.codec`, the raw serial
+setup in :mod:`uavfleet.mavlink.serial_port`; this module re-exports the codec names callers
+import from here (``dialect``, ``Message``, ``new_codec``, ``setup_signing``...).
 """
 
 from __future__ import annotations
@@ -28,12 +26,17 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import ardupilotmega as dialect
-
+from uavfleet.mavlink.codec import (
+    Message,
+    dialect,
+    new_codec,
+    reset_parser,
+    setup_signing,
+    signing_key_from_text,
+)
 from uavfleet.mavlink.endpoint import Endpoint
 from uavfleet.mavlink.errors import ConnectionTimeout, EndpointError, MavlinkError
+from uavfleet.mavlink.serial_port import open_raw_serial
 from uavfleet.mavlink.stream import Stream
 
 __all__ = [
@@ -48,8 +51,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: A decoded pymavlink message (untyped library: ``get_type()``, ``get_srcSystem()``, fields).
-Message = Any
 Handler = Callable[[Message], None]
 Predicate = Callable[[Message], bool]
 
@@ -63,22 +64,6 @@ _V2_MAGIC = 0xFD
 _V2_MIN_FRAME = 12  # header 10 + CRC 2, before the payload
 _SIGNATURE_LEN = 13
 _TCP_RECONNECT_S = 0.5
-#: MAVLink 2 signing timestamps count 10 us units since 2015-01-01 00:00:00 UTC.
-_SIGNING_EPOCH_S = 1_420_070_400
-
-
-def new_codec(source_system: int, source_component: int) -> Any:
-    """A fresh MAVLink 2 encoder/decoder (pymavlink ``MAVLink``) that never raises on bad input."""
-    mav = dialect.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
-    mav.robust_parsing = True  # bad bytes become MAVLink_bad_data, never an exception
-    return mav
-
-
-def _reset_parser(mav: Any) -> None:
-    # A UDP datagram holds whole frames: drop a truncated tail so it cannot swallow the next one.
-    mav.buf = bytearray()
-    mav.buf_index = 0
-    mav.expected_length = dialect.HEADER_LEN_V1 + 2
 
 
 class MavlinkLink:
@@ -181,30 +166,9 @@ class MavlinkLink:
         log.debug("mavlink link open", extra={"event": {"endpoint": str(ep), "local": self._local}})
 
     def _open_serial(self) -> None:
-        """A serial device (a telemetry radio, a flight controller's UART) in raw mode with the
-        POSIX termios module: no extra dependency, non-blocking, watched with ``add_reader``."""
-        ep = self.endpoint
-        try:
-            import termios
-            import tty
-        except ImportError:  # pragma: no cover - Windows
-            raise EndpointError(f"serial endpoint {ep}: serial ports need a POSIX system") from None
-        speed = getattr(termios, f"B{ep.baud}", None)
-        if speed is None:
-            raise EndpointError(f"serial endpoint {ep}: baud rate {ep.baud} is not supported here")
-        fd = os.open(ep.device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-        try:
-            tty.setraw(fd)
-            attrs = termios.tcgetattr(fd)
-            attrs[2] = (attrs[2] | termios.CLOCAL | termios.CREAD) & ~getattr(termios, "CRTSCTS", 0)
-            attrs[4] = attrs[5] = speed  # input and output speed
-            termios.tcsetattr(fd, termios.TCSANOW, attrs)
-        except (OSError, termios.error) as exc:
-            os.close(fd)
-            raise EndpointError(f"serial endpoint {ep}: cannot configure the port: {exc}") from exc
-        self._serial_fd = fd
-        self._peer = (ep.device, ep.baud)
-        asyncio.get_running_loop().add_reader(fd, self._on_serial_readable)
+        self._serial_fd = open_raw_serial(self.endpoint)
+        self._peer = (self.endpoint.device, self.endpoint.baud)
+        asyncio.get_running_loop().add_reader(self._serial_fd, self._on_serial_readable)
 
     def _on_serial_readable(self) -> None:
         fd = self._serial_fd
@@ -260,7 +224,7 @@ class MavlinkLink:
             if self._writer is writer:
                 self._writer = None
             writer.close()
-            _reset_parser(self.mav)
+            reset_parser(self.mav)
         if not self._closed and self.endpoint.kind == "tcp":
             self._spawn(self._reconnect())
 
@@ -313,7 +277,7 @@ class MavlinkLink:
                 self._deliver(msg)
                 return
         self._feed(data)
-        _reset_parser(self.mav)
+        reset_parser(self.mav)
 
     def _feed(self, data: bytes) -> None:
         self.counters["bytes_in"] += len(data)
@@ -322,7 +286,7 @@ class MavlinkLink:
         except Exception as exc:  # robust parsing should catch all; never let bytes kill the link
             self.counters["bad"] += 1
             log.debug("mavlink parse error on %s: %s", self.endpoint, exc)
-            _reset_parser(self.mav)
+            reset_parser(self.mav)
             return
         if not msgs:
             return
@@ -494,32 +458,3 @@ class MavlinkLink:
 
     async def __aexit__(self, *exc: object) -> None:
         await self.close()
-
-
-def setup_signing(mav: Any, key: bytes, link_id: int = 0, *, allow_unsigned: bool = False) -> None:
-    """Turn on MAVLink 2 signing on a codec: sign outgoing frames, reject unsigned incoming ones
-    (unless ``allow_unsigned``). ``key`` is the 32-byte shared secret."""
-    if len(key) != 32:
-        raise MavlinkError(f"a MAVLink signing key is 32 bytes, got {len(key)}")
-    mav.signing.secret_key = bytes(key)
-    mav.signing.link_id = link_id & 0xFF
-    # Start at the current time so receivers accept the stream (they reject stale timestamps).
-    mav.signing.timestamp = int((time.time() - _SIGNING_EPOCH_S) * 100_000)
-    mav.signing.sign_outgoing = True
-    mav.signing.allow_unsigned_callback = (lambda _mav, _msgid: True) if allow_unsigned else None
-
-
-def signing_key_from_text(text: str) -> bytes:
-    """A 32-byte key from 64 hex digits, or else SHA-256 of a passphrase (as MAVProxy's
-    ``signing setup PASSPHRASE`` derives it)."""
-    import hashlib
-
-    stripped = text.strip()
-    if len(stripped) == 64:
-        try:
-            return bytes.fromhex(stripped)
-        except ValueError:
-            pass
-    if not stripped:
-        raise MavlinkError("empty MAVLink signing key")
-    return hashlib.sha256(stripped.encode()).digest()
