@@ -14,10 +14,10 @@ import math
 import time
 from collections.abc import Callable
 
+from uavfleet.mavlink.codec import dialect
 from uavfleet.mavlink.commands import Commander, CommandResult
 from uavfleet.mavlink.errors import FlightInterrupted
 from uavfleet.mavlink.feed import TelemetryFeed
-from uavfleet.mavlink.link import dialect
 from uavfleet.mavlink.local_frame import ground_distance_m
 from uavfleet.mavlink.modes import AUTOPILOT_PX4, canonical_mode, mode_request
 from uavfleet.mavlink.telemetry import LandedState, Telemetry

@@ -27,9 +27,10 @@ import math
 import time
 from collections.abc import Callable
 
+from uavfleet.mavlink.codec import Message, dialect
 from uavfleet.mavlink.errors import CommandError, CommandTimeout, ConnectionTimeout, MavlinkError
 from uavfleet.mavlink.feed import TelemetryFeed
-from uavfleet.mavlink.link import MavlinkLink, Message, dialect
+from uavfleet.mavlink.link import MavlinkLink
 from uavfleet.mavlink.telemetry import Telemetry
 
 log = logging.getLogger(__name__)

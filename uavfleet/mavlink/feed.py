@@ -16,8 +16,8 @@ from collections.abc import Callable
 from enum import IntEnum
 from typing import Any, ClassVar, TypeVar
 
+from uavfleet.mavlink.codec import Message, dialect
 from uavfleet.mavlink.errors import ConnectionTimeout
-from uavfleet.mavlink.link import Message, dialect
 from uavfleet.mavlink.modes import mode_name
 from uavfleet.mavlink.stream import Stream
 from uavfleet.mavlink.telemetry import Battery, GpsFix, Home, LandedState, Position, Telemetry

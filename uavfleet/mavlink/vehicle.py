@@ -21,11 +21,12 @@ from collections.abc import Awaitable, Callable, Generator
 from typing import Any
 
 from uavfleet.mavlink.action import Action
+from uavfleet.mavlink.codec import Message, dialect
 from uavfleet.mavlink.commands import Commander, RetryPolicy
 from uavfleet.mavlink.endpoint import Endpoint
 from uavfleet.mavlink.errors import MavlinkError
 from uavfleet.mavlink.feed import TelemetryFeed
-from uavfleet.mavlink.link import MavlinkLink, Message, dialect
+from uavfleet.mavlink.link import MavlinkLink
 from uavfleet.mavlink.telemetry import GpsFix, Telemetry
 
 log = logging.getLogger(__name__)

@@ -4,7 +4,8 @@ Every record has ``t`` (seconds since the log opened, monotonic), ``wall`` (Unix
 logs of several vehicles up), ``vehicle`` (the agent id) and ``event``. Events and their fields:
 
 * ``start``: mission, area shape, policy, grid, fleet size, altitude layer.
-* ``phase``: ``phase`` (takeoff, exploring, returning, link-lost, landing, landed), ``reason``.
+* ``phase``: ``phase`` (a :class:`~uavfleet.onboard.phases.FlightPhase` value: takeoff,
+  exploring, returning, link-lost, failsafe, landing, landed, stopped), ``reason``.
 * ``decision``: ``cell``, ``action``, ``target``, ``policy_action``, ``fallback`` (bool),
   ``illegal`` (the policy asked for a masked move), ``decide_ms``.
 * ``claim``: ``cell``, ``granted`` (bool).
@@ -14,7 +15,7 @@ logs of several vehicles up), ``vehicle`` (the agent id) and ``event``. Events a
 * ``mesh``: ``what`` (member-lost, return-requested, ...), ``peer``.
 * ``link``: ``what`` (lost, back), ``age_s``.
 * ``error``: ``message``.
-* ``summary``: the end of mission figures (see :class:`uavfleet.onboard.agent.FlightSummary`).
+* ``summary``: the end of mission figures (see :class:`uavfleet.onboard.settings.FlightSummary`).
 """
 
 from __future__ import annotations
