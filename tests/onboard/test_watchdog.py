@@ -23,6 +23,12 @@ async def _until(events: list[Event], kind: type, timeout_s: float = 10.0) -> Ev
     return next(e for e in events if isinstance(e, kind))
 
 
+def watchdog(v, flog: FlightLog, events: list[Event], **options: float) -> Watchdog:
+    return Watchdog(
+        v.telemetry, post=events.append, flight_log=flog, battery=BatteryMonitor(), **options
+    )
+
+
 async def test_an_outage_is_one_link_lost_then_one_link_back(tmp_path):
     # Silent both ways from 2 s to 12 s of vehicle time: 0.2 s to 1.2 s of wall time.
     faults = Faults(outages=((2.0, 10.0),))
@@ -30,14 +36,7 @@ async def test_an_outage_is_one_link_lost_then_one_link_back(tmp_path):
         await v.wait_ready()
         events: list[Event] = []
         with FlightLog(str(tmp_path / "log.jsonl"), 0) as flog:
-            dog = Watchdog(
-                v.telemetry,
-                post=events.append,
-                flight_log=flog,
-                battery=BatteryMonitor(),
-                link_timeout_s=0.4,
-                position_log_period_s=1.0,
-            )
+            dog = watchdog(v, flog, events, link_timeout_s=0.4, position_log_period_s=1.0)
             task = asyncio.ensure_future(dog.run())
             try:
                 lost = await _until(events, LinkLost)
@@ -56,14 +55,7 @@ async def test_an_autopilot_mode_becomes_an_event_and_odometry_follows_the_hop(t
             await fly_up(v, 5.0)
             events: list[Event] = []
             with FlightLog(str(path), 0) as flog:
-                dog = Watchdog(
-                    v.telemetry,
-                    post=events.append,
-                    flight_log=flog,
-                    battery=BatteryMonitor(),
-                    link_timeout_s=3.0,
-                    position_log_period_s=0.1,
-                )
+                dog = watchdog(v, flog, events, link_timeout_s=3.0, position_log_period_s=0.1)
                 task = asyncio.ensure_future(dog.run())
                 try:
                     await asyncio.sleep(0.2)
