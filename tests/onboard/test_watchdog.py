@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 
 import pytest
 
@@ -23,6 +24,12 @@ async def _until(events: list[Event], kind: type, timeout_s: float = 10.0) -> Ev
     return next(e for e in events if isinstance(e, kind))
 
 
+async def stop(task: asyncio.Task[None]) -> None:
+    task.cancel()
+    with contextlib.suppress(asyncio.CancelledError):
+        await task
+
+
 def watchdog(v, flog: FlightLog, events: list[Event], **options: float) -> Watchdog:
     return Watchdog(
         v.telemetry, post=events.append, flight_log=flog, battery=BatteryMonitor(), **options
@@ -37,13 +44,13 @@ async def test_an_outage_is_one_link_lost_then_one_link_back(tmp_path):
         events: list[Event] = []
         with FlightLog(str(tmp_path / "log.jsonl"), 0) as flog:
             dog = watchdog(v, flog, events, link_timeout_s=0.4, position_log_period_s=1.0)
-            task = asyncio.ensure_future(dog.run())
+            task = asyncio.get_running_loop().create_task(dog.run())
             try:
                 lost = await _until(events, LinkLost)
                 assert lost.age_s >= 0.4
                 await _until(events, LinkBack)
             finally:
-                task.cancel()
+                await stop(task)
     kinds = [type(e) for e in events if isinstance(e, LinkLost | LinkBack)]
     assert kinds == [LinkLost, LinkBack]
 
@@ -56,7 +63,7 @@ async def test_an_autopilot_mode_becomes_an_event_and_odometry_follows_the_hop(t
             events: list[Event] = []
             with FlightLog(str(path), 0) as flog:
                 dog = watchdog(v, flog, events, link_timeout_s=3.0, position_log_period_s=0.1)
-                task = asyncio.ensure_future(dog.run())
+                task = asyncio.get_running_loop().create_task(dog.run())
                 try:
                     await asyncio.sleep(0.2)
                     lat, lon = offset(v, 30.0, 0.0)
@@ -65,7 +72,7 @@ async def test_an_autopilot_mode_becomes_an_event_and_odometry_follows_the_hop(t
                     await v.action.set_mode("RTL")
                     took = await _until(events, AutopilotTookOver)
                 finally:
-                    task.cancel()
+                    await stop(task)
     assert took == AutopilotTookOver("RTL")
     assert dog.distance_m == pytest.approx(30.0, abs=3.0)
     positions = [r for r in read_flight_log(path) if r["event"] == "position"]
