@@ -4,6 +4,11 @@ reward term on, full observations).
 
     .venv/bin/python benchmarks/sim_throughput.py [--spec random:20x20:0.1:3] [--seconds 4]
 
+The "every factor" rows run the same batch with unknown terrain and a lost UAV on top: every
+obstacle hidden (sensed at radius 1), one UAV lost per episode, per-agent maps with 10 % delta
+loss and 2 steps of delay (the ``robust-20x20`` conditions), beside the same batch without them,
+so the cost of sensing can be read off.
+
 "uint8" rows use ``obs_dtype="uint8"``: the same observations in the builder's lossless
 fixed-point encoding (value * 12), a quarter of the bytes.
 
@@ -46,10 +51,29 @@ def bench_parallel(spec: str, seconds: float, seed: int) -> tuple[float, float, 
     return steps / wall, steps / cpu, len(agents)
 
 
+#: The robust-20x20 conditions, as make_vector_env options.
+EVERY_FACTOR = {
+    "hidden_obstacles": 1.0,
+    "sense_radius": 1,
+    "lose_uavs": 1,
+    "comm": "per-agent",
+    "comm_loss": 0.1,
+    "comm_delay": 2,
+}
+
+
 def bench_vector(
-    spec: str, num_envs: int, seconds: float, seed: int, reuse: bool, obs_dtype: str
+    spec: str,
+    num_envs: int,
+    seconds: float,
+    seed: int,
+    reuse: bool,
+    obs_dtype: str,
+    **options: object,
 ) -> tuple[float, float, int]:
-    venv = sim.make_vector_env(spec, num_envs=num_envs, reuse_obs_buffer=reuse, obs_dtype=obs_dtype)
+    venv = sim.make_vector_env(
+        spec, num_envs=num_envs, reuse_obs_buffer=reuse, obs_dtype=obs_dtype, **options
+    )
     venv.reset(seed=seed)
     rng = np.random.default_rng(seed)
     actions = rng.integers(0, 5, (64, num_envs, venv.num_agents))
@@ -99,6 +123,9 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=4.0, help="per configuration")
     parser.add_argument("--sizes", default="64,256,1024", help="vector env batch sizes")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--factors-only", action="store_true", help="only the B=256 uint8 rows, without and with"
+    )
     args = parser.parse_args()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
@@ -110,6 +137,12 @@ def main() -> None:
     def row(label: str, rate: float, per_cpu: float, n: int) -> None:
         print(f"{label:<34}{rate:>14,.0f}{rate * n:>16,.0f}{per_cpu:>18,.0f}", flush=True)
 
+    for label, options in (("", {}), (", every factor", EVERY_FACTOR)):
+        for _ in range(2):  # twice, to see the noise of a shared machine
+            rate = bench_vector(args.spec, 256, args.seconds, args.seed, True, "uint8", **options)
+            row(f"vector B=256 uint8 (reused){label}", *rate)
+    if args.factors_only:
+        return
     row("ParallelEnv", *bench_parallel(args.spec, args.seconds, args.seed))
     for size in (int(s) for s in args.sizes.split(",")):
         for obs_dtype in ("float32", "uint8"):

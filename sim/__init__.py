@@ -68,14 +68,15 @@ def make_env(
 
     Options (keywords): ``rewards`` (RewardConfig or dict), ``auto_return``, ``return_margin``,
     ``comm`` ("shared" | "per-agent"), ``comm_loss``, ``comm_delay``, ``snapshot_every``,
-    ``snapshot_loss``, ``obs_noise``.
+    ``snapshot_loss``, ``obs_noise``, ``hidden_obstacles`` (share of each map's obstacles not
+    declared, 0..1), ``sense_radius`` (Chebyshev, >= 1), ``lose_uavs``, ``loss_lease`` (steps).
+    A spec string may name the last ones too (``:hidden=1:sense=1:lose=1``).
     """
     from sim.env import CoverageEnv
-    from sim.sources import make_options, resolve_source
+    from sim.sources import make_options, resolve_source, spec_options
 
-    return CoverageEnv(
-        resolve_source(scenario_or_spec), make_options(options, **kwargs), render_mode
-    )
+    source = resolve_source(scenario_or_spec)
+    return CoverageEnv(source, make_options(options, **spec_options(source, **kwargs)), render_mode)
 
 
 def make_vector_env(
@@ -94,13 +95,14 @@ def make_vector_env(
     ``obs_dtype="uint8"`` returns the lossless fixed-point encoding of the same observations
     (``value * uavfleet.core.OBS_FIXED_POINT``, a quarter of the bytes; divide by 12 to read).
     """
-    from sim.sources import make_options, resolve_source
+    from sim.sources import make_options, resolve_source, spec_options
     from sim.vector import VectorEnv
 
+    source = resolve_source(spec_or_scenarios)
     return VectorEnv(
-        resolve_source(spec_or_scenarios),
+        source,
         num_envs,
-        make_options(options, **kwargs),
+        make_options(options, **spec_options(source, **kwargs)),
         reuse_obs_buffer=reuse_obs_buffer,
         obs_dtype=obs_dtype,
     )

@@ -50,46 +50,191 @@ def _nearest_unexplored(src, explored, nbr, queue, dist, seen, stamp, limit):  #
 
 
 @njit(cache=True, nogil=True)
-def update_phases(b, pos, phase, t, max_steps, dist_home, base_flat, left, holder, margin, arrived):  # type: ignore[no-untyped-def]
+def update_phases(  # type: ignore[no-untyped-def]
+    b, pos, phase, t, max_steps, dist_home, base_flat, left, holder, margin, arrived, alive
+):
     """EXPLORING -> RETURNING (own map full, or steps left <= way home + margin), then
-    RETURNING -> DONE on the base cell; ``arrived[i]`` marks agents that became DONE."""
+    RETURNING -> DONE on the base cell; ``arrived[i]`` marks agents that became DONE. A lost
+    UAV (``alive`` False) keeps its phase."""
     n_agents = pos.shape[1]
     steps_left = max_steps[b] - t[b]
     for i in range(n_agents):
         arrived[i] = False
+        if not alive[b, i]:
+            continue
         if phase[b, i] == EXPLORING:
             if left[b, holder[i]] == 0 or steps_left <= dist_home[b, pos[b, i]] + margin:
                 phase[b, i] = RETURNING
     for i in range(n_agents):
-        if phase[b, i] == RETURNING and pos[b, i] == base_flat[b]:
+        if alive[b, i] and phase[b, i] == RETURNING and pos[b, i] == base_flat[b]:
             phase[b, i] = DONE
             arrived[i] = True
 
 
 @njit(cache=True, nogil=True)
-def action_masks(pos, phase, nbr, base_flat, out):  # type: ignore[no-untyped-def]
+def action_masks(pos, phase, nbr, base_flat, alive, present, out):  # type: ignore[no-untyped-def]
     """``out bool [B, N, 5]``: WAIT always; a move unless off grid / obstacle / onto a cell
-    another UAV occupies (base exempt); DONE agents WAIT only."""
+    another UAV occupies (base exempt; a lost UAV whose lease lapsed occupies nothing); DONE and
+    lost agents WAIT only. ``nbr`` is the truth, which a sense radius >= 1 has shown the UAV
+    around its own cell."""
     n_envs, n_agents = pos.shape
     for b in range(n_envs):
         for i in range(n_agents):
             out[b, i, 0] = True
             for a in range(1, 5):
                 tgt = nbr[b, pos[b, i], a]
-                ok = tgt >= 0 and phase[b, i] != DONE
+                ok = tgt >= 0 and phase[b, i] != DONE and alive[b, i]
                 if ok and tgt != base_flat[b]:
                     for j in range(n_agents):
-                        if j != i and pos[b, j] == tgt:
+                        if j != i and present[b, j] and pos[b, j] == tgt:
                             ok = False
                             break
                 out[b, i, a] = ok
 
 
 @njit(cache=True, nogil=True)
-def merge_snapshot(b, d, src_explored, src_visits, explored, visits, lfusion, left):  # type: ignore[no-untyped-def]
-    """Merge a sender's whole map (``src_explored [HW]``, ``src_visits [N, HW]``) into copy ``d``
-    of env ``b``: :meth:`uavfleet.core.fusion.FusionMap.merge` (OR / element-wise max), keeping
-    ``lfusion`` and ``left`` in step. Tested against it (tests/sim/test_kernel_merge.py)."""
+def deliver(b, r, s, c, cnt, explored, visits, lfusion, left):  # type: ignore[no-untyped-def]
+    """Merge sender ``s``'s one-cell delta (cell ``c``, counter ``cnt``) into copy ``r``: the
+    same merge as :func:`merge_snapshot` restricted to one cell and one counter (what the delta
+    sensed is merged by :func:`sense_into`)."""
+    if not explored[b, r, c]:
+        explored[b, r, c] = True
+        left[b, r] -= 1
+    cur = np.int64(visits[b, r, s, c])
+    if cur < cnt:
+        lfusion[b, r, c] += cnt - cur
+        visits[b, r, s, c] = cnt
+
+
+@njit(cache=True, nogil=True)
+def _may_split(b, m, x, reach, w, hw):  # type: ignore[no-untyped-def]
+    """Whether taking cell ``x`` out of copy ``m``'s reachable set may cut it in two: its
+    reachable 4-neighbours do not all lie on one run of reachable cells around it (the 8-ring;
+    consecutive ring cells are 4-adjacent). One run: any path through ``x`` goes around it."""
+    h = hw // w
+    r0 = x // w
+    c0 = x % w
+    d_row = (-1, -1, 0, 1, 1, 1, 0, -1)  # N, NE, E, SE, S, SW, W, NW
+    d_col = (0, 1, 1, 1, 0, -1, -1, -1)
+    ring = np.zeros(8, dtype=np.bool_)
+    for k in range(8):
+        rr = r0 + d_row[k]
+        cc = c0 + d_col[k]
+        ring[k] = 0 <= rr < h and 0 <= cc < w and reach[b, m, rr * w + cc]
+    runs = 0  # runs holding a 4-neighbour
+    for k in range(8):
+        if ring[k] and not ring[(k + 7) % 8]:  # a run starts at k
+            orth = False
+            j = k
+            while ring[j % 8] and j < k + 8:
+                orth = orth or (j % 2 == 0)
+                j += 1
+            if orth:
+                runs += 1
+    if runs == 0:  # no run start: the whole ring is reachable (one run) or none of it
+        return False
+    return runs > 1
+
+
+@njit(cache=True, nogil=True)
+def _recount_reach(b, m, known, reach, explored, left, base, w, queue, seen, stamp):  # type: ignore[no-untyped-def]
+    """Copy ``m``'s reachable set again by BFS from the base over cells it does not know as
+    obstacles; unexplored cells that drop out leave its ``left`` count."""
+    hw = known.shape[2]
+    h = hw // w
+    seen[base] = stamp
+    queue[0] = base
+    head, tail = 0, 1
+    while head < tail:
+        cell = queue[head]
+        head += 1
+        r0 = cell // w
+        c0 = cell % w
+        for k in range(4):
+            if k == 0:
+                if r0 == 0:
+                    continue
+                n = cell - w
+            elif k == 1:
+                if r0 == h - 1:
+                    continue
+                n = cell + w
+            elif k == 2:
+                if c0 == 0:
+                    continue
+                n = cell - 1
+            else:
+                if c0 == w - 1:
+                    continue
+                n = cell + 1
+            if seen[n] != stamp and not known[b, m, n]:
+                seen[n] = stamp
+                queue[tail] = n
+                tail += 1
+    for cell in range(hw):
+        if reach[b, m, cell] and seen[cell] != stamp:
+            reach[b, m, cell] = False
+            if not explored[b, m, cell]:
+                left[b, m] -= 1
+
+
+@njit(cache=True, nogil=True)
+def learn_obstacle(b, m, x, known, reach, explored, left, base, w, queue, seen, stamp):  # type: ignore[no-untyped-def]
+    """Copy ``m`` learns that cell ``x`` is an obstacle (OR into its known layer); its reachable
+    set and ``left`` count follow. Returns the next free BFS stamp."""
+    if known[b, m, x]:
+        return stamp
+    known[b, m, x] = True
+    if reach[b, m, x]:
+        reach[b, m, x] = False
+        left[b, m] -= 1  # an obstacle is never explored
+        if _may_split(b, m, x, reach, w, known.shape[2]):
+            stamp += 1
+            _recount_reach(b, m, known, reach, explored, left, base, w, queue, seen, stamp)
+    return stamp
+
+
+@njit(cache=True, nogil=True)
+def sense_into(b, m, c, truth, radius, known, reach, explored, left, base, w, queue, seen, stamp):  # type: ignore[no-untyped-def]
+    """Copy ``m`` learns the obstacles of ``truth`` within Chebyshev ``radius`` of cell ``c``
+    (:func:`uavfleet.core.sensing.sense`, compiled). Returns the next free BFS stamp."""
+    hw = truth.shape[1]
+    h = hw // w
+    r0 = c // w
+    c0 = c % w
+    for rr in range(max(0, r0 - radius), min(h, r0 + radius + 1)):
+        for cc in range(max(0, c0 - radius), min(w, c0 + radius + 1)):
+            x = rr * w + cc
+            if truth[b, x] and not known[b, m, x]:
+                stamp = learn_obstacle(
+                    b, m, x, known, reach, explored, left, base, w, queue, seen, stamp
+                )
+    return stamp
+
+
+@njit(cache=True, nogil=True)
+def merge_snapshot(  # type: ignore[no-untyped-def]
+    b,
+    d,
+    src_explored,
+    src_visits,
+    src_known,
+    explored,
+    visits,
+    lfusion,
+    left,
+    known,
+    reach,
+    base,
+    w,
+    queue,
+    seen,
+    stamp,
+):
+    """Merge a sender's whole map (``src_explored [HW]``, ``src_visits [N, HW]``, ``src_known
+    [HW]``) into copy ``d`` of env ``b``: :meth:`uavfleet.core.fusion.FusionMap.merge` (OR /
+    element-wise max / OR), keeping ``lfusion``, ``left`` and the reachable set in step. Tested
+    against it (tests/sim/test_kernel_merge.py). Returns the next free BFS stamp."""
     for c in range(src_explored.shape[0]):
         if src_explored[c] and not explored[b, d, c]:
             explored[b, d, c] = True
@@ -100,19 +245,11 @@ def merge_snapshot(b, d, src_explored, src_visits, explored, visits, lfusion, le
             if cur < v:
                 lfusion[b, d, c] += v - cur
                 visits[b, d, k, c] = v
-
-
-@njit(cache=True, nogil=True)
-def deliver(b, r, s, c, cnt, explored, visits, lfusion, left):  # type: ignore[no-untyped-def]
-    """Merge sender ``s``'s one-cell delta (cell ``c``, counter ``cnt``) into copy ``r``: the
-    same merge as :func:`merge_snapshot` restricted to one cell and one counter."""
-    if not explored[b, r, c]:
-        explored[b, r, c] = True
-        left[b, r] -= 1
-    cur = np.int64(visits[b, r, s, c])
-    if cur < cnt:
-        lfusion[b, r, c] += cnt - cur
-        visits[b, r, s, c] = cnt
+        if src_known[c] and not known[b, d, c]:
+            stamp = learn_obstacle(
+                b, d, c, known, reach, explored, left, base, w, queue, seen, stamp
+            )
+    return stamp
 
 
 @njit(cache=True, nogil=True)
@@ -157,6 +294,15 @@ def step(  # type: ignore[no-untyped-def]
     free_count,  # int64 [B]
     width,  # W, for pos_rc
     returns,  # float64 [B, N] episode returns so far (updated)
+    truth,  # bool [B, HW] true obstacles
+    known,  # bool [B, M, HW] obstacles each map copy knows (updated)
+    reach,  # bool [B, M, HW] cells reachable over ~known from the base (updated)
+    sensing,  # bool [B] the map has hidden obstacles (else nothing new is ever sensed)
+    radius,  # Chebyshev sense radius
+    lost_at,  # int64 [B, N] step at which each UAV is lost, -1 never
+    alive,  # bool [B, N] (updated)
+    present,  # bool [B, N] shown to teammates: alive, or lost less than a lease ago (updated)
+    lease,  # steps between a loss and its teammates learning of it
 ):
     """One step of every environment; False (and nothing changed) if an action is not 0..4."""
     n_envs, n_agents = pos.shape
@@ -178,13 +324,18 @@ def step(  # type: ignore[no-untyped-def]
     r = np.empty(n_agents, dtype=np.float64)
     arrived = np.empty(n_agents, dtype=np.bool_)
     for b in range(n_envs):
-        # 1. overrides: DONE waits, auto-return flies the BFS step home
+        base = base_flat[b]
+        # 0. losses: a UAV lost at step k does not move from step k on
+        for i in range(n_agents):
+            if alive[b, i] and lost_at[b, i] >= 0 and t[b] + 1 >= lost_at[b, i]:
+                alive[b, i] = False
+        # 1. overrides: DONE and lost UAVs wait, auto-return flies the BFS step home
         for i in range(n_agents):
             ph = phase[b, i]
-            exploring0[i] = ph == EXPLORING
+            exploring0[i] = ph == EXPLORING and alive[b, i]
             a = act[b, i]
             by_policy[i] = True
-            if ph == DONE:
+            if ph == DONE or not alive[b, i]:
                 a = 0
                 by_policy[i] = False
             elif ph == RETURNING and auto_return:
@@ -202,7 +353,7 @@ def step(  # type: ignore[no-untyped-def]
                     bad = True
                 elif tgt != base_flat[b]:
                     for j in range(n_agents):
-                        if j == i:
+                        if j == i or not present[b, j]:
                             continue
                         if pos[b, j] == tgt:
                             bad = True
@@ -264,7 +415,13 @@ def step(  # type: ignore[no-untyped-def]
                     owner[b, c] = i
             elif new_out[b, i]:
                 owner[b, c] = i
+                gt_left[b] -= 1
             visited_by[b, c] |= np.int64(1) << i
+            if sensing[b]:
+                stamp = sense_into(
+                    b, m, c, truth, radius, known, reach, explored, left, base, width, queue,
+                    seen, stamp,
+                )  # fmt: skip
         t[b] += 1
         # 5. communication (per-agent copies)
         if per_agent:
@@ -286,8 +443,14 @@ def step(  # type: ignore[no-untyped-def]
                         queue_cell[b, slot, s, d] = c
                         queue_count[b, slot, s, d] = cnt
                         c, cnt = due, due_cnt
-                    if c >= 0:
+                    if c >= 0 and alive[b, d]:
                         deliver(b, d, s, c, cnt, explored, visits, lfusion, left)
+                        # the delta carries what its sender sensed on entering c
+                        if sensing[b]:
+                            stamp = sense_into(
+                                b, d, c, truth, radius, known, reach, explored, left, base,
+                                width, queue, seen, stamp,
+                            )  # fmt: skip
             any_snap = False
             for s in range(n_agents):
                 for d in range(n_agents):
@@ -295,12 +458,16 @@ def step(  # type: ignore[no-untyped-def]
             if any_snap:
                 explored0 = explored[b].copy()
                 visits0 = visits[b].copy()
+                known0 = known[b].copy()
                 for s in range(n_agents):
                     for d in range(n_agents):
-                        if s != d and snap_keep[b, s, d]:
-                            merge_snapshot(
-                                b, d, explored0[s], visits0[s], explored, visits, lfusion, left
-                            )
+                        # a lost UAV sends no snapshot; nothing is merged into its copy
+                        if s == d or not snap_keep[b, s, d] or not alive[b, s] or not alive[b, d]:
+                            continue
+                        stamp = merge_snapshot(
+                            b, d, explored0[s], visits0[s], known0[s], explored, visits, lfusion,
+                            left, known, reach, base, width, queue, seen, stamp,
+                        )  # fmt: skip
         # 6. rewards, completion, phases, end of episode
         for i in range(n_agents):
             if illegal_out[b, i] and by_policy[i]:
@@ -314,15 +481,18 @@ def step(  # type: ignore[no-untyped-def]
             for i in range(n_agents):
                 r[i] += weights[W_COMPLETION]
         update_phases(
-            b, pos, phase, t, max_steps, dist_home, base_flat, left, holder, margin, arrived
-        )
+            b, pos, phase, t, max_steps, dist_home, base_flat, left, holder, margin, arrived,
+            alive,
+        )  # fmt: skip
         all_done = True
         for i in range(n_agents):
             if arrived[i]:
                 r[i] += weights[W_HOME]
             rewards[b, i] = r[i]
             returns[b, i] += rewards[b, i]  # the float32 reward, as callers see it
-            all_done = all_done and phase[b, i] == DONE
+            all_done = all_done and (phase[b, i] == DONE or not alive[b, i])
+            if lost_at[b, i] >= 0 and t[b] >= lost_at[b, i] + lease:
+                present[b, i] = False
         terminated[b] = all_done
         truncated[b] = (not all_done) and t[b] >= max_steps[b]
         coverage[b] = 1.0 - gt_left[b] / free_count[b]

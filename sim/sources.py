@@ -13,7 +13,9 @@ from sim.comm import CommConfig
 from sim.rewards import RewardConfig
 from sim.world import SimOptions
 from uavfleet.core.errors import UavfleetError
+from uavfleet.core.faults import DEFAULT_LEASE
 from uavfleet.core.scenario import RandomSpec, Scenario, load_suite, parse_spec
+from uavfleet.core.sensing import DEFAULT_SENSE_RADIUS, SensingError, check_radius
 
 #: What make_env / make_vector_env accept as their first argument.
 ScenarioLike = Scenario | RandomSpec | str | Path | Sequence[Scenario]
@@ -106,7 +108,26 @@ _OPTION_KEYS = (
     "snapshot_every",
     "snapshot_loss",
     "obs_noise",
+    "hidden_obstacles",
+    "sense_radius",
+    "lose_uavs",
+    "loss_lease",
 )
+
+
+def spec_options(source: ScenarioSource, **kwargs: Any) -> dict[str, Any]:
+    """``kwargs`` over the simulator options a spec string names (``:hidden=1:sense=1:lose=1``);
+    a keyword that contradicts the spec raises :class:`SimConfigError`."""
+    if source.spec is None:
+        return kwargs
+    merged = dict(source.spec.env_options)
+    for key, value in kwargs.items():
+        if key in merged and merged[key] != value:
+            raise SimConfigError(
+                f"{source.label}: the spec sets {key}={merged[key]}, the option says {value}"
+            )
+        merged[key] = value
+    return merged
 
 
 def make_options(options: SimOptions | None = None, **kwargs: Any) -> SimOptions:
@@ -145,10 +166,26 @@ def make_options(options: SimOptions | None = None, **kwargs: Any) -> SimOptions
     margin = int(kwargs.get("return_margin", 2))
     if margin < 0:
         raise SimConfigError(f"return_margin must be >= 0, got {margin}")
+    hidden = float(kwargs.get("hidden_obstacles", 0.0))
+    if not 0.0 <= hidden <= 1.0:
+        raise SimConfigError(f"hidden_obstacles must be a share in [0, 1], got {hidden}")
+    try:
+        radius = check_radius(kwargs.get("sense_radius", DEFAULT_SENSE_RADIUS))
+    except SensingError as exc:
+        raise SimConfigError(str(exc)) from None
+    lose = kwargs.get("lose_uavs", 0)
+    lease = kwargs.get("loss_lease", DEFAULT_LEASE)
+    for name, value, least in (("lose_uavs", lose, 0), ("loss_lease", lease, 1)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < least:
+            raise SimConfigError(f"{name} must be a whole number >= {least}, got {value!r}")
     return SimOptions(
         rewards=rewards,
         auto_return=bool(kwargs.get("auto_return", True)),
         return_margin=margin,
         comm=comm,
         obs_noise=noise,
+        hidden_obstacles=hidden,
+        sense_radius=radius,
+        lose_uavs=lose,
+        loss_lease=lease,
     )

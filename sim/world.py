@@ -19,6 +19,12 @@ Order of one step (documented in docs/simulator.md):
 4. Moves apply; entered cells are marked in the maps (own copy, or the shared map) and in the
    ground truth; the step counter advances; deltas and snapshots travel (per-agent comm).
 5. Completion bonus, phase changes (EXPLORING -> RETURNING -> DONE), termination/truncation.
+
+Unknown terrain: each map copy knows the declared obstacles from the start and learns hidden
+ones by sensing (Chebyshev ``sense_radius`` around every cell a UAV enters) or from teammates'
+deltas and snapshots; it keeps the set of cells reachable over what it does not know as
+obstacles, and its ``left`` count is the unexplored part of that set. Lost UAVs stop at their
+loss step and vanish from their teammates' view ``loss_lease`` steps later (docs/simulator.md).
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ import numpy.typing as npt
 from sim import kernels
 from sim.comm import CommConfig
 from sim.rewards import RewardConfig
+from uavfleet.core.faults import DEFAULT_LEASE, draw_losses, survivor_lower_bound
 from uavfleet.core.fusion import frontier_of
 from uavfleet.core.grid import ACTION_MASK_DTYPE, NUM_ACTIONS, ActionMask
 from uavfleet.core.observation import (
@@ -42,6 +49,7 @@ from uavfleet.core.observation import (
     fill_observations,
 )
 from uavfleet.core.scenario import Scenario
+from uavfleet.core.sensing import DEFAULT_SENSE_RADIUS, check_radius, reachable, sense
 
 EXPLORING, RETURNING, DONE = int(Phase.EXPLORING), int(Phase.RETURNING), int(Phase.DONE)
 
@@ -60,6 +68,25 @@ class SimOptions:
     """Map sharing between UAVs."""
     obs_noise: float = 0.0
     """Probability that a cell of an agent's observed explored map is flipped (observation only)."""
+    hidden_obstacles: float = 0.0
+    """Share of each map's (declared) obstacles hidden at load, drawn per episode; 0 keeps the
+    scenario's own declared set."""
+    sense_radius: int = DEFAULT_SENSE_RADIUS
+    """Chebyshev radius of what a UAV senses around its cell (>= 1)."""
+    lose_uavs: int = 0
+    """UAVs lost per episode, at seeded steps in :data:`uavfleet.core.faults.LOSS_WINDOW`."""
+    loss_lease: int = DEFAULT_LEASE
+    """Steps after a loss until the teammates learn of it (its liveliness lapses)."""
+
+    def __post_init__(self) -> None:
+        check_radius(self.sense_radius)
+        if not 0.0 <= self.hidden_obstacles <= 1.0:
+            raise ValueError(f"hidden_obstacles must be in [0, 1], got {self.hidden_obstacles}")
+        if self.lose_uavs < 0 or self.loss_lease < 1:
+            raise ValueError(
+                f"lose_uavs must be >= 0 and loss_lease >= 1, got {self.lose_uavs}, "
+                f"{self.loss_lease}"
+            )
 
 
 def state_channel_names(num_agents: int) -> tuple[str, ...]:
@@ -101,6 +128,13 @@ class EpisodeStats:
     makespan: int | None
     steps: int
     lower_bound: int
+    survivor_lower_bound: int
+    """The lower bound given the episode's losses (= lower_bound when nobody is lost)."""
+    lost_agents: list[int]
+    hidden_obstacles: int
+    """Obstacles of the map not declared at take-off."""
+    obstacles_found: int
+    """Hidden obstacles some UAV's map knew by the end."""
     returned: int
     all_returned: bool
     returned_agents: list[int]
@@ -150,6 +184,10 @@ class World:
         self.nbr = np.full((B, HW, NUM_ACTIONS), -1, dtype=np.int64)
         self.free_count = np.ones(B, dtype=np.int64)
         self.lower_bound = np.zeros(B, dtype=np.int64)
+        self.survivor_lb = np.zeros(B, dtype=np.int64)
+        self.declared = np.ones((B, HW), dtype=bool)
+        self.sensing = np.zeros(B, dtype=bool)  # the map has hidden obstacles
+        self.lost_at = np.full((B, N), -1, dtype=np.int64)
         self.names = [""] * B
         # --- dynamic
         self.pos = np.zeros((B, N), dtype=np.int64)
@@ -159,13 +197,16 @@ class World:
         self.explored = np.zeros((B, M, HW), dtype=bool)
         self.visits = np.zeros((B, M, N, HW), dtype=np.uint16)
         self.lfusion = np.zeros((B, M, HW), dtype=np.int32)
-        self.left = np.zeros((B, M), dtype=np.int64)  # unexplored free cells per map copy
-        if self.per_agent:
-            self.gt_explored = np.zeros((B, HW), dtype=bool)
-            self.gt_left = np.zeros(B, dtype=np.int64)
-        else:
-            self.gt_explored = self.explored[:, 0]
-            self.gt_left = self.left[:, 0]
+        self.left = np.zeros((B, M), dtype=np.int64)  # unexplored cells of `reach` per copy
+        self.known = np.zeros((B, M, HW), dtype=bool)  # obstacles each copy knows
+        self.reach = np.zeros((B, M, HW), dtype=bool)  # reachable over ~known from the base
+        self.alive = np.ones((B, N), dtype=bool)
+        self.present = np.ones((B, N), dtype=bool)  # shown to teammates
+        # Ground truth: with one shared map, its explored layer is the truth (it holds only
+        # visited cells); the count of cells left is kept apart (the map's own counts reachable
+        # unknown cells too).
+        self.gt_explored = np.zeros((B, HW), dtype=bool) if self.per_agent else self.explored[:, 0]
+        self.gt_left = np.zeros(B, dtype=np.int64)
         self.visited_by = np.zeros((B, HW), dtype=np.int64)  # bit i: agent i was here
         self.owner = np.full((B, HW), -1, dtype=np.int16)
         self.makespan = np.full(B, -1, dtype=np.int64)
@@ -206,7 +247,6 @@ class World:
         self.__dict__.update(state)
         if not self.per_agent:
             self.gt_explored = self.explored[:, 0]
-            self.gt_left = self.left[:, 0]
 
     # ------------------------------------------------------------------ loading
 
@@ -215,7 +255,8 @@ class World:
 
         With observation noise, the episode's noise generator is drawn from ``rng`` here, so the
         noise of the observation returned at the end of an episode (which the single env makes
-        and the vector env skips) does not shift the next episode's random stream.
+        and the vector env skips) does not shift the next episode's random stream. Then, in this
+        order and only when set, the hidden obstacles and the losses are drawn from ``rng``.
         """
         if scn.shape != (self.H, self.W) or scn.num_agents != self.N:
             raise ValueError(
@@ -245,25 +286,50 @@ class World:
         self.visits[b] = 0
         self.visits[b, :, np.arange(self.N), starts] = 1
         self.lfusion[b] = self.visits[b].sum(axis=1, dtype=np.int32)
-        self.left[b] = self.free_count[b] - self.N
         if self.per_agent:
             self.gt_explored[b] = False
             self.gt_explored[b, starts] = True
-            self.gt_left[b] = self.free_count[b] - self.N
         self.visited_by[b] = 0
         self.visited_by[b, starts] = np.int64(1) << np.arange(self.N, dtype=np.int64)
         self.owner[b] = -1
         self.owner[b, starts] = np.arange(self.N, dtype=np.int16)
-        self.makespan[b] = 0 if self.gt_left[b] == 0 else -1
         self.illegal_count[b] = 0
         self.returns[b] = 0.0
         self._queue_cell[b] = -1
         self._queue_count[b] = 0
-        if self.options.obs_noise > 0.0:
-            if rng is None:
-                raise ValueError("observation noise needs the environment's generator")
-            self._noise_rngs[b] = np.random.default_rng(int(rng.integers(0, 2**63)))
+        opts = self.options
+        if (opts.obs_noise > 0.0 or opts.hidden_obstacles > 0.0 or opts.lose_uavs) and rng is None:
+            raise ValueError("observation noise, hidden obstacles and losses need a generator")
+        if opts.obs_noise > 0.0:
+            self._noise_rngs[b] = np.random.default_rng(int(rng.integers(0, 2**63)))  # type: ignore[union-attr]
+        if opts.hidden_obstacles > 0.0:
+            scn = scn.with_hidden(opts.hidden_obstacles, rng)  # type: ignore[arg-type]
+        self._load_terrain(b, scn, starts)
+        self.lost_at[b] = -1
+        if opts.lose_uavs:
+            self.lost_at[b] = draw_losses(rng, self.N, opts.lose_uavs, scn.lower_bound)  # type: ignore[arg-type]
+        self.survivor_lb[b] = survivor_lower_bound(scn.free_cells, self.lost_at[b])
+        self.alive[b] = True
+        self.present[b] = True
+        self.makespan[b] = 0 if self.gt_left[b] == 0 else -1
         self._update_phases(b)
+
+    def _load_terrain(self, b: int, scn: Scenario, starts: npt.NDArray[np.int64]) -> None:
+        """What every map copy knows at take-off: the declared obstacles, and what each UAV
+        senses at its start cell (the fleet shares its pre-flight map, start cells included);
+        then the cells each copy can still reach and has left to cover."""
+        declared = scn.declared_obstacles
+        self.declared[b] = declared.reshape(-1)
+        self.sensing[b] = scn.hidden_count > 0
+        known = declared.copy()
+        if self.sensing[b]:
+            for cell in starts:
+                sense(known, scn.obstacles, divmod(int(cell), self.W), self.options.sense_radius)
+        reach = reachable(known, scn.base).reshape(-1)
+        self.known[b] = known.reshape(-1)
+        self.reach[b] = reach
+        self.left[b] = int(reach.sum()) - self.N
+        self.gt_left[b] = self.free_count[b] - self.N
 
     # ------------------------------------------------------------------ queries
 
@@ -277,9 +343,12 @@ class World:
 
     def action_masks(self) -> ActionMask:
         """``int8 [B, N, 5]`` (1 legal): WAIT always; a move unless off grid, onto an obstacle or
-        onto a cell another UAV occupies now (the base cell excepted). DONE agents: WAIT only."""
+        onto a cell another UAV occupies now (the base cell excepted; a lost UAV whose lease
+        lapsed occupies nothing). DONE and lost agents: WAIT only."""
         mask = np.empty((self.B, self.N, NUM_ACTIONS), dtype=ACTION_MASK_DTYPE)
-        kernels.action_masks(self.pos, self.phase, self.nbr, self.base_flat, mask)
+        kernels.action_masks(
+            self.pos, self.phase, self.nbr, self.base_flat, self.alive, self.present, mask
+        )
         return mask
 
     def observe(
@@ -298,12 +367,13 @@ class World:
         # the world's state is already in the builder's own flat layout
         return fill_observations(
             out,
-            self.obstacles.reshape(B, H * W),
+            self.known,
             explored,
             self.lfusion,
             self.pos,
             self.phase,
             self.base_flat,
+            None if self.present.all() else self.present,
         )
 
     def state(self) -> npt.NDArray[np.float32]:
@@ -340,8 +410,12 @@ class World:
             makespan=int(self.makespan[b]) if self.makespan[b] >= 0 else None,
             steps=int(self.t[b]),
             lower_bound=int(self.lower_bound[b]),
+            survivor_lower_bound=int(self.survivor_lb[b]),
+            lost_agents=[int(i) for i in np.flatnonzero(self.lost_at[b] >= 0)],
+            hidden_obstacles=int((~self.free[b] & ~self.declared[b]).sum()),
+            obstacles_found=int((self.known[b].any(axis=0) & ~self.declared[b]).sum()),
             returned=int(done.sum()),
-            all_returned=bool(done.all()),
+            all_returned=bool(done[self.lost_at[b] < 0].all()),
             returned_agents=[int(i) for i in np.flatnonzero(done)],
             illegal_moves=int(self.illegal_count[b].sum()),
             episode_return=[float(x) for x in self.returns[b]],
@@ -377,7 +451,9 @@ class World:
             opts.return_margin, self._weights, lost, snap_keep, self._queue_cell,
             self._queue_count, opts.comm.delay, res.rewards, res.illegal, res.new_cell,
             res.applied_actions, res.terminated, res.truncated, self.pos_rc, res.coverage,
-            self.free_count, self.W, self.returns,
+            self.free_count, self.W, self.returns, self.obstacles.reshape(B, -1), self.known,
+            self.reach, self.sensing, opts.sense_radius, self.lost_at, self.alive, self.present,
+            opts.loss_lease,
         )  # fmt: skip
         if not ok:
             raise ValueError(f"actions must be in 0..{NUM_ACTIONS - 1}, got {act.tolist()}")
@@ -387,6 +463,7 @@ class World:
         kernels.update_phases(
             b, self.pos, self.phase, self.t, self.max_steps, self.dist_home, self.base_flat,
             self.left, self.holder, self.options.return_margin, np.empty(self.N, dtype=bool),
+            self.alive,
         )  # fmt: skip
 
     def _comm_draws(

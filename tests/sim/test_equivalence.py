@@ -104,3 +104,26 @@ def test_a_pickled_vector_env_goes_on_exactly_like_the_original(options):
         np.testing.assert_array_equal(a.coverage, b.coverage)
         assert [e.to_dict() for e in a.episodes] == [e.to_dict() for e in b.episodes]
     assert np.shares_memory(clone.world.gt_explored, clone.world.explored) == (not options)
+
+
+@pytest.mark.parametrize(
+    "spec, options",
+    [
+        ("random:7x7:0.3:3:steps=40:hidden=1:lose=1", {}),
+        (
+            "random:8x6:0.25:3:steps=45:starts=base",
+            {
+                "comm": "per-agent",
+                "comm_loss": 0.2,
+                "comm_delay": 2,
+                "snapshot_every": 6,
+                "hidden_obstacles": 0.6,
+                "sense_radius": 2,
+                "lose_uavs": 2,
+                "loss_lease": 2,
+            },
+        ),
+    ],
+)
+def test_hidden_obstacles_sensing_and_losses_step_for_step(spec, options):
+    assert drive(spec, num_envs=3, steps=90, seed=5, **options) >= 3

@@ -3,7 +3,9 @@
 ``FusionMap.merge`` (uavfleet.core) is the definition; the flight side applies deltas through it
 (uavfleet.fusion.merge) and the simulator's numba kernel merges whole snapshots and one-cell
 deltas inline. Both kernel merges are pinned to the core merge here, together with the L-fusion
-totals and unexplored-cell counts the kernel keeps beside the maps.
+totals and unexplored-cell counts the kernel keeps beside the maps (and, for snapshots, the
+sensed-obstacle layer; what a delta sensed is merged by the compiled sensing, tested in
+tests/sim/test_terrain.py against uavfleet.core.sensing.sense).
 """
 
 import numpy as np
@@ -19,14 +21,18 @@ HW = SHAPE[0] * SHAPE[1]
 maps = st.tuples(
     st.lists(st.booleans(), min_size=HW, max_size=HW),
     st.lists(st.integers(0, 5), min_size=N * HW, max_size=N * HW),
+    st.lists(st.booleans(), min_size=HW, max_size=HW),
 )
 
 
-def fusion_map(explored, visits) -> FusionMap:
-    return FusionMap(
+def fusion_map(explored, visits, obstacles=None) -> FusionMap:
+    fmap = FusionMap(
         np.array(explored, dtype=bool).reshape(SHAPE),
         np.array(visits, dtype=np.uint16).reshape(N, *SHAPE),
     )
+    if obstacles is not None:  # sensed obstacles are never explored cells
+        fmap.obstacles[:] = np.array(obstacles, dtype=bool).reshape(SHAPE) & ~fmap.explored
+    return fmap
 
 
 def kernel_copy(fmap: FusionMap):
@@ -50,9 +56,17 @@ def assert_same(fmap: FusionMap, explored, visits, lfusion, left) -> None:
 def test_the_kernel_snapshot_merge_is_the_core_merge(mine, theirs):
     ours, other = fusion_map(*mine), fusion_map(*theirs)
     arrays = kernel_copy(ours)
-    kernels.merge_snapshot(0, 0, other.explored.reshape(HW), other.visits.reshape(N, HW), *arrays)
+    known = ours.obstacles.reshape(1, 1, HW).copy()
+    # nothing reachable: the reachable set and its count are tests/sim/test_terrain.py's
+    reach = np.zeros_like(known)
+    scratch = np.empty(HW, dtype=np.int64), np.zeros(HW, dtype=np.int64)
+    kernels.merge_snapshot(
+        0, 0, other.explored.reshape(HW), other.visits.reshape(N, HW),
+        other.obstacles.reshape(HW), *arrays, known, reach, 0, SHAPE[1], *scratch, 1,
+    )  # fmt: skip
     ours.merge(other)
     assert_same(ours, *arrays)
+    np.testing.assert_array_equal(known[0, 0].reshape(SHAPE), ours.obstacles)
 
 
 @settings(max_examples=150, deadline=None)
@@ -63,7 +77,7 @@ def test_the_kernel_snapshot_merge_is_the_core_merge(mine, theirs):
     count=st.integers(1, 9),
 )
 def test_the_kernel_one_cell_delta_is_the_core_merge_of_that_cell(mine, sender, cell, count):
-    ours = fusion_map(*mine)
+    ours = fusion_map(*mine[:2])
     arrays = kernel_copy(ours)
     kernels.deliver(0, 0, sender, cell, count, *arrays)
     delta = FusionMap.empty(SHAPE, N)

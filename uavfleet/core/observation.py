@@ -2,9 +2,11 @@
 
 Channels (``float32 [C, H, W]``, in this order; see docs/observation.md):
 
-0. ``obstacle``   1 on obstacles and padding (cells outside the area)
+0. ``obstacle``   1 on the obstacles this agent's map knows: declared, sensed (by it or by a
+                  teammate whose news reached it), and padding (cells outside the area); a
+                  hidden obstacle nobody has sensed reads 0, like any unexplored free cell
 1. ``self``       1 on the agent's own cell
-2. ``teammates``  1 on each teammate's cell
+2. ``teammates``  1 on each teammate's cell (a lost teammate, once its liveliness lapsed, none)
 3. ``explored``   1 on explored cells (the agent's own fused copy)
 4. ``frontier``   1 on explored free cells with an unexplored free 4-neighbour
 5. ``visitation`` L-fusion visit count, ``min(L, VISIT_NORM) / VISIT_NORM``
@@ -34,7 +36,14 @@ import numpy.typing as npt
 
 from uavfleet.core.fusion import FusionMap, frontier_of
 
-OBS_SPEC_VERSION = 1
+#: 2: the obstacle channel is the agent's own knowledge (declared | sensed | padding), not the
+#: truth. On a fully declared area both versions are the same observation (see
+#: :data:`SERVES_SPEC_VERSIONS`).
+OBS_SPEC_VERSION = 2
+#: Spec versions a policy may have been trained on and still be fed by this builder. Version 1
+#: read the true obstacle map, which version 2 reads too wherever every obstacle is declared;
+#: where some are hidden it is not the same, and the runtime refuses a version-1 policy there.
+SERVES_SPEC_VERSIONS = (1, 2)
 OBS_CHANNELS: tuple[str, ...] = (
     "obstacle",
     "self",
@@ -79,14 +88,17 @@ def build_observations(
     base: npt.NDArray[np.integer],
     out: npt.NDArray[Any] | None = None,
     dtype: npt.DTypeLike = np.float32,
+    present: npt.NDArray[np.bool_] | None = None,
 ) -> npt.NDArray[Any]:
     """Observations for every agent, ``float32 [..., N, 7, H, W]`` (or the ``uint8`` fixed-point
     encoding with ``dtype=np.uint8``; ``out``'s dtype wins when it is given).
 
     Shapes, with ``...`` any batch axes (environments) and N agents:
-    ``obstacles [..., H, W]``; ``explored [..., N, H, W]`` and ``lfusion [..., N, H, W]``, each
-    agent's own view (broadcast a shared map with ``[..., 1, H, W]``); ``positions [..., N, 2]``
-    as (row, col); ``phases [..., N]``; ``base [..., 2]``.
+    ``obstacles [..., H, W]`` (one known map for all) or ``[..., N, H, W]`` (each agent's own
+    knowledge, like ``explored``); ``explored [..., N, H, W]`` and ``lfusion [..., N, H, W]``,
+    each agent's own view (broadcast a shared map with ``[..., 1, H, W]``);
+    ``positions [..., N, 2]`` as (row, col); ``phases [..., N]``; ``base [..., 2]``;
+    ``present [..., N]`` (None = all): UAVs its teammates still see (not known to be lost).
     """
     positions = np.asarray(positions)
     batch = positions.shape[:-2]
@@ -96,20 +108,23 @@ def build_observations(
         out = np.empty((*batch, n, NUM_CHANNELS, h, w), dtype=dtype)
     if not out.flags.c_contiguous:
         out[...] = build_observations(
-            obstacles, explored, lfusion, positions, phases, base, dtype=out.dtype
+            obstacles, explored, lfusion, positions, phases, base, dtype=out.dtype, present=present
         )
         return out
     e, hw = math.prod(batch), h * w
     explored, lfusion = np.asarray(explored), np.asarray(lfusion)
     m = max(explored.shape[-3], lfusion.shape[-3])
+    per_copy = obstacles.ndim == explored.ndim  # [..., M, H, W]: each copy's own knowledge
+    mo = obstacles.shape[-3] if per_copy else 1
     fill_observations(
         out.reshape(e, n, NUM_CHANNELS, h, w),
-        _fit(obstacles, (*batch, h, w)).reshape(e, hw),
+        _fit(obstacles, (*batch, mo, h, w) if per_copy else (*batch, h, w)).reshape(e, mo, hw),
         _fit(explored, (*batch, m, h, w)).reshape(e, m, hw),
         _fit(lfusion, (*batch, m, h, w)).reshape(e, m, hw),
         (positions @ _row_major(w)).reshape(e, n),
         _fit(phases, (*batch, n)).reshape(e, n),
         _fit(np.asarray(base) @ _row_major(w), batch).reshape(e),
+        None if present is None else _fit(present, (*batch, n)).reshape(e, n),
     )
     return out
 
@@ -122,15 +137,17 @@ def fill_observations(
     cells: npt.NDArray[np.integer],
     phases: npt.NDArray[np.integer],
     base_cells: npt.NDArray[np.integer],
+    present: npt.NDArray[np.bool_] | None = None,
 ) -> npt.NDArray[Any]:
     """The builder itself, on E environments with flat cells (``row * W + col``), written into
     ``out [E, N, 7, H, W]`` (C-contiguous ``float32``, or ``uint8`` for the fixed-point encoding),
     which it returns. :func:`build_observations` brings any other layout to this one; the
     simulator, whose state is kept this way, calls it directly.
 
-    ``obstacles [E, HW]``; ``explored [E, M, HW]`` with M = 1 (one shared map) or M = N (each
-    agent's own copy) and ``lfusion`` of that shape or ``[E, 1, HW]``; ``cells [E, N]``;
-    ``phases [E, N]``; ``base_cells [E]``.
+    ``obstacles [E, HW]`` or ``[E, 1 | M, HW]`` (the known obstacles, per map copy);
+    ``explored [E, M, HW]`` with M = 1 (one shared map) or M = N (each agent's own copy) and
+    ``lfusion`` of that shape or ``[E, 1, HW]``; ``cells [E, N]``; ``phases [E, N]``;
+    ``base_cells [E]``; ``present [E, N]`` (None = all): UAVs shown to their teammates.
     """
     e, n, c, h, w = out.shape
     hw = h * w
@@ -153,11 +170,15 @@ def fill_observations(
     plane = block.transpose(2, 0, 1, 3)  # plane[k]: channel k of every map copy, [E, M, HW]
     # Channels 0-5 as counts first (0/1 maps, visits capped), scaled below: plain assignments,
     # which cast on the way for a fraction of a ufunc call's cost, the cost one env pays.
-    obst = obstacles.reshape(e, 1, hw)
+    obst = obstacles.reshape(e, -1, hw)
+    if obst.shape[1] not in (1, m):
+        raise ValueError(f"{obst.shape[1]} obstacle maps for {m} map copies")
     plane[0] = obst
     plane[1] = 0
     plane[3] = explored
-    plane[4] = frontier_of(explored.reshape(e, m, h, w), obst.reshape(e, 1, h, w)).reshape(e, m, hw)
+    plane[4] = frontier_of(explored.reshape(e, m, h, w), obst.reshape(e, -1, h, w)).reshape(
+        e, m, hw
+    )
     plane[5] = np.minimum(lfusion, _VISIT_CAP)
     plane[6] = 0
     # Teammates: every agent's cell goes into the block's teammates channel; below, each agent
@@ -166,12 +187,16 @@ def fill_observations(
     # (within one index no two updates hit one cell).
     self_at, state_at, env_cells = _offsets(e, n, c, hw)
     if e * hw <= _COUNT_ALL_MAX:
-        plane[2] = np.bincount((cells + env_cells).ravel(), minlength=e * hw).reshape(e, 1, hw)
+        shown = (cells + env_cells).ravel() if present is None else (cells + env_cells)[present]
+        plane[2] = np.bincount(shown, minlength=e * hw).reshape(e, 1, hw)
     else:
         plane[2] = 0
         rows = np.arange(e)
         for k in range(n):
-            block[rows, :, 2, cells[:, k]] += 1
+            if present is None:
+                block[rows, :, 2, cells[:, k]] += 1
+            else:
+                block[rows, :, 2, cells[:, k]] += present[:, k, None].astype(kind)
     if fixed:  # twelfths: counts * 12, capped visits * 12 / 4 (exact in integers)
         block *= OBS_FIXED_POINT
         plane[5] //= _VISIT_CAP
@@ -185,7 +210,7 @@ def fill_observations(
     at = self_at + cells
     values[at] = one
     at += hw
-    values[at] -= one
+    values[at if present is None else at[present]] -= one
     phase_values = _PHASE_FIXED if fixed else PHASE_VALUES
     values[state_at + base_cells.reshape(e, 1)] = phase_values[phases]
     return out
@@ -235,14 +260,15 @@ def observe(
 ) -> npt.NDArray[np.float32]:
     """One agent's observation ``float32 [7, H, W]`` from its own fusion map copy.
 
-    ``positions [N, 2]`` are all known UAV cells; row ``agent`` is this agent's own.
+    ``obstacles`` are the declared ones (and padding); the map's sensed obstacles are added to
+    them. ``positions [N, 2]`` are all known UAV cells; row ``agent`` is this agent's own.
     """
     positions = np.asarray(positions, dtype=np.int64)
     order = np.r_[agent, np.delete(np.arange(len(positions)), agent)]
     phases = np.zeros(len(positions), dtype=np.int64)
     phases[0] = int(phase)
     obs = build_observations(
-        obstacles,
+        fusion.known_obstacles(obstacles),
         fusion.explored[None],
         fusion.lfusion()[None],
         positions[order],

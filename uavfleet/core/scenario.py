@@ -2,8 +2,10 @@
 
 File format (JSON)::
 
-    {"name": "demo", "grid": ["....#", "....."], "starts": [[0, 0], [1, 0]],
+    {"name": "demo", "grid": ["....#", "...?."], "starts": [[0, 0], [1, 0]],
      "base": [0, 0], "max_steps": 500}
+
+``#`` is a declared obstacle, ``?`` a hidden one (an obstacle no UAV knows before sensing it).
 
 A suite file is ``{"scenarios": [scenario, ...]}``. Loading validates everything and raises
 :class:`ScenarioError` with a message that names the problem.
@@ -27,6 +29,7 @@ from uavfleet.core.grid import Cell
 from uavfleet.core.planning import distance_from
 
 OBSTACLE_CHAR = "#"
+HIDDEN_CHAR = "?"  # an obstacle that is not declared: found only by sensing
 FREE_CHAR = "."
 StartMode = Literal["random", "base"]
 
@@ -37,13 +40,21 @@ class ScenarioError(UavfleetError, ValueError):
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
-    """One coverage problem. ``obstacles`` is ``bool [H, W]`` (True = blocked)."""
+    """One coverage problem. ``obstacles`` is ``bool [H, W]`` (True = blocked): the truth.
+
+    ``declared`` (``bool [H, W]``, a subset of ``obstacles``; None = all of them) are the
+    obstacles known before take-off, like an area file's no-fly zones; the rest are hidden until
+    a UAV senses them. ``area`` is the (rows, cols) of the area itself when the grid was padded
+    (None = the whole grid): padding is outside the area, always declared, never hidden.
+    """
 
     name: str
     obstacles: npt.NDArray[np.bool_]
     starts: tuple[Cell, ...]
     base: Cell
     max_steps: int
+    declared: npt.NDArray[np.bool_] | None = None
+    area: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         self._normalize()
@@ -53,6 +64,15 @@ class Scenario:
         obstacles = np.asarray(self.obstacles, dtype=bool)
         obstacles.setflags(write=False)
         object.__setattr__(self, "obstacles", obstacles)
+        if self.declared is not None:
+            declared = np.asarray(self.declared, dtype=bool)
+            if declared.shape != obstacles.shape or (declared & ~obstacles).any():
+                raise ScenarioError(
+                    f"scenario {self.name!r}: declared obstacles must be a subset of the "
+                    "obstacles, on the same grid"
+                )
+            declared.setflags(write=False)
+            object.__setattr__(self, "declared", declared)
         object.__setattr__(self, "starts", tuple(Cell(int(r), int(c)) for r, c in self.starts))
         object.__setattr__(self, "base", Cell(int(self.base[0]), int(self.base[1])))
 
@@ -64,14 +84,16 @@ class Scenario:
         starts: tuple[Cell, ...],
         base: Cell,
         max_steps: int,
+        declared: npt.NDArray[np.bool_] | None = None,
+        area: tuple[int, int] | None = None,
     ) -> Scenario:
         """A scenario from code that guarantees :func:`validate` would pass (the generator and
         padding), without running its BFS again: the simulator draws a fresh map every reset,
         and that second BFS was a third of the batched env's reset cost."""
         scn = cls.__new__(cls)
         for key, value in zip(
-            ("name", "obstacles", "starts", "base", "max_steps"),
-            (name, obstacles, starts, base, max_steps),
+            ("name", "obstacles", "starts", "base", "max_steps", "declared", "area"),
+            (name, obstacles, starts, base, max_steps, declared, area),
             strict=True,
         ):
             object.__setattr__(scn, key, value)
@@ -91,16 +113,42 @@ class Scenario:
         return int((~self.obstacles).sum())
 
     @property
+    def declared_obstacles(self) -> npt.NDArray[np.bool_]:
+        """The obstacles known before take-off (all of them unless some are hidden)."""
+        return self.obstacles if self.declared is None else self.declared
+
+    @property
+    def hidden_count(self) -> int:
+        return 0 if self.declared is None else int((self.obstacles & ~self.declared).sum())
+
+    def with_hidden(self, share: float, rng: np.random.Generator) -> Scenario:
+        """This scenario with ``round(share * K)`` of its K area obstacles hidden (drawn from
+        ``rng``; padding stays declared). ``share = 0`` returns it unchanged, drawing nothing."""
+        if not 0.0 <= share <= 1.0:
+            raise ScenarioError(f"the hidden share of obstacles must be in [0, 1], got {share}")
+        if share == 0.0:
+            return self
+        rows, cols = self.area or self.shape
+        inside = np.zeros(self.shape, dtype=bool)
+        inside[:rows, :cols] = True
+        candidates = np.flatnonzero(self.declared_obstacles & inside)
+        count = round(share * len(candidates))
+        declared = self.declared_obstacles.copy()
+        declared.reshape(-1)[rng.choice(candidates, size=count, replace=False)] = False
+        return Scenario._valid_by_construction(
+            self.name, self.obstacles, self.starts, self.base, self.max_steps, declared, self.area
+        )
+
+    @property
     def lower_bound(self) -> int:
         """Makespan lower bound ``ceil((F - N) / N)``: each UAV adds at most one new cell a step
         and the N start cells are covered at step 0."""
         return lower_bound(self.free_cells, self.num_agents)
 
     def to_dict(self) -> dict[str, Any]:
-        grid = [
-            "".join(OBSTACLE_CHAR if blocked else FREE_CHAR for blocked in row)
-            for row in self.obstacles
-        ]
+        chars = np.array([FREE_CHAR, HIDDEN_CHAR, OBSTACLE_CHAR])
+        codes = self.obstacles.astype(np.int8) + self.declared_obstacles
+        grid = ["".join(chars[row]) for row in codes]
         return {
             "name": self.name,
             "grid": grid,
@@ -121,10 +169,15 @@ class Scenario:
             return self
         obstacles = np.ones((rows, cols), dtype=bool)
         obstacles[:h, :w] = self.obstacles
+        declared = None
+        if self.declared is not None:
+            declared = obstacles.copy()
+            declared[:h, :w] = self.declared
         # Padding adds only obstacles around a valid scenario: still valid.
         return Scenario._valid_by_construction(
-            self.name, obstacles, self.starts, self.base, self.max_steps
-        )
+            self.name, obstacles, self.starts, self.base, self.max_steps, declared,
+            self.area or (h, w),
+        )  # fmt: skip
 
 
 def lower_bound(free_cells: int, num_agents: int) -> int:
@@ -199,11 +252,12 @@ def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") 
             raise ScenarioError(
                 f"scenario {name!r}: ragged grid, row {i} has {len(row)} cells, row 0 has {width}"
             )
-        bad = set(row) - {OBSTACLE_CHAR, FREE_CHAR}
+        bad = set(row) - {OBSTACLE_CHAR, HIDDEN_CHAR, FREE_CHAR}
         if bad:
             raise ScenarioError(
-                f"scenario {name!r}: unknown character(s) {sorted(bad)} in row {i}; "
-                f"use '{OBSTACLE_CHAR}' for obstacles and '{FREE_CHAR}' for free cells"
+                f"scenario {name!r}: unknown character(s) {sorted(bad)} in row {i}; use "
+                f"'{OBSTACLE_CHAR}' for obstacles, '{HIDDEN_CHAR}' for hidden obstacles and "
+                f"'{FREE_CHAR}' for free cells"
             )
     if width == 0:
         raise ScenarioError(f"scenario {name!r}: grid rows are empty")
@@ -215,8 +269,11 @@ def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") 
     max_steps = data["max_steps"]
     if not isinstance(max_steps, int) or isinstance(max_steps, bool):
         raise ScenarioError(f"scenario {name!r}: max_steps must be an integer, got {max_steps!r}")
-    obstacles = np.array([[ch == OBSTACLE_CHAR for ch in row] for row in grid], dtype=bool)
-    return Scenario(name, obstacles, starts, base, max_steps)
+    obstacles = np.array([[ch != FREE_CHAR for ch in row] for row in grid], dtype=bool)
+    declared = None
+    if any(HIDDEN_CHAR in row for row in grid):
+        declared = np.array([[ch == OBSTACLE_CHAR for ch in row] for row in grid], dtype=bool)
+    return Scenario(name, obstacles, starts, base, max_steps, declared)
 
 
 def _read_json(path: str | Path) -> Any:
@@ -336,14 +393,23 @@ def generate_scenario(
 # --------------------------------------------------------------------------- spec strings
 
 _SPEC_RE = re.compile(r"^random:(\d+)x(\d+):([0-9.]+):(\d+)((?::[a-z_]+=[^:]+)*)$")
+#: Spec keys that set simulator options: key -> (make_env keyword, type).
+SPEC_ENV_OPTIONS: dict[str, tuple[str, type]] = {
+    "hidden": ("hidden_obstacles", float),
+    "sense": ("sense_radius", int),
+    "lose": ("lose_uavs", int),
+}
 
 
 @dataclass(frozen=True)
 class RandomSpec:
-    """``random:HxW:DENSITY:AGENTS[:starts=random|base][:steps=N][:pad=HxW][:min=HxW]``.
+    """``random:HxW:DENSITY:AGENTS[:starts=random|base][:steps=N][:pad=HxW][:min=HxW]``
+    ``[:hidden=F][:sense=R][:lose=K]``.
 
     A fresh random map per episode. ``min`` draws the map size uniformly between ``min`` and
     ``HxW``; ``pad`` pads every map with obstacles to a fixed grid (what a policy is trained on).
+    ``hidden``, ``sense`` and ``lose`` are the simulator's ``hidden_obstacles``,
+    ``sense_radius`` and ``lose_uavs`` options, carried by the spec (:attr:`env_options`).
     """
 
     rows: int
@@ -354,6 +420,8 @@ class RandomSpec:
     max_steps: int = 500
     pad: tuple[int, int] | None = None
     min_size: tuple[int, int] | None = None
+    env_options: tuple[tuple[str, float | int], ...] = ()
+    """Simulator options named in the spec, as (make_env keyword, value) pairs."""
     text: str = field(default="", compare=False)
 
     @property
@@ -395,6 +463,7 @@ def parse_spec(text: str) -> RandomSpec:
         )
     rows, cols, density, agents = int(match[1]), int(match[2]), float(match[3]), int(match[4])
     options: dict[str, Any] = {}
+    env_options: dict[str, float | int] = {}
     for item in filter(None, match[5].split(":")):
         key, value = item.split("=", 1)
         if key == "starts":
@@ -407,6 +476,14 @@ def parse_spec(text: str) -> RandomSpec:
             options["pad"] = _size(value, "pad")
         elif key == "min":
             options["min_size"] = _size(value, "min")
+        elif key in SPEC_ENV_OPTIONS:
+            keyword, kind = SPEC_ENV_OPTIONS[key]
+            try:
+                env_options[keyword] = kind(value)
+            except ValueError:
+                raise ScenarioError(
+                    f"spec {text!r}: {key} must be a {kind.__name__}, got {value!r}"
+                ) from None
         else:
             raise ScenarioError(f"spec {text!r}: unknown option {key!r}")
     if rows < 1 or cols < 1 or agents < 1:
@@ -414,4 +491,6 @@ def parse_spec(text: str) -> RandomSpec:
     pad = options.get("pad")
     if pad is not None and (pad[0] < rows or pad[1] < cols):
         raise ScenarioError(f"spec {text!r}: pad {pad[0]}x{pad[1]} is smaller than the map")
-    return RandomSpec(rows, cols, density, agents, text=text, **options)
+    return RandomSpec(
+        rows, cols, density, agents, env_options=tuple(env_options.items()), text=text, **options
+    )

@@ -1,0 +1,82 @@
+"""Sensing: what a UAV learns of the terrain around it, shared by the simulator and the agent.
+
+A UAV at cell ``(r, c)`` senses every cell within ``radius`` of it in the **Chebyshev** metric
+(``max(|dr|, |dc|) <= radius``): the square footprint ``(2 * radius + 1)^2`` of a downward or
+all-round proximity sensor, clipped at the grid's edge. Sensing tells obstacles from free cells;
+the obstacles it finds enter the UAV's fusion map (``FusionMap.obstacles``, merged by OR). Free
+cells need no layer of their own: a cell the map does not hold as an obstacle is flown as free,
+and "visited" (coverage) stays the explored layer.
+
+Radius 1 covers the four cells a move can enter, so a UAV never moves into an obstacle it has
+not sensed; radius 0 would not, and is refused (:func:`check_radius`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from uavfleet.core.errors import UavfleetError
+from uavfleet.core.planning import distance_from
+
+SENSE_METRIC = "chebyshev"
+DEFAULT_SENSE_RADIUS = 1
+
+
+class SensingError(UavfleetError, ValueError):
+    """A sense radius that cannot be used."""
+
+
+def check_radius(radius: int) -> int:
+    """``radius`` if it is a usable sense radius (a whole number >= 1)."""
+    if isinstance(radius, bool) or int(radius) != radius or radius < 1:
+        raise SensingError(
+            f"sense radius must be a whole number of cells >= 1 (a UAV must sense the cells it "
+            f"can move into), got {radius!r}"
+        )
+    return int(radius)
+
+
+def sense_window(cell: tuple[int, int], radius: int, shape: tuple[int, int]) -> tuple[slice, slice]:
+    """The rows and columns a sensor at ``cell`` covers, clipped to the grid."""
+    r, c = int(cell[0]), int(cell[1])
+    return (
+        slice(max(0, r - radius), min(shape[0], r + radius + 1)),
+        slice(max(0, c - radius), min(shape[1], c + radius + 1)),
+    )
+
+
+def sense(
+    known: npt.NDArray[np.bool_],
+    truth: npt.NDArray[np.bool_],
+    cell: tuple[int, int],
+    radius: int,
+) -> npt.NDArray[np.intp]:
+    """OR the obstacles of ``truth`` within ``radius`` of ``cell`` into ``known`` (in place);
+    returns the newly known obstacle cells as ``int [K, 2]`` (row, col), row-major.
+
+    ``truth`` is whatever the sensor reports: the world's obstacle map in the simulator, the
+    cells a proximity reading puts an obstacle in, in flight. Only its window is read.
+    """
+    rows, cols = sense_window(cell, radius, (known.shape[0], known.shape[1]))
+    seen = truth[rows, cols]
+    window = known[rows, cols]
+    new = seen & ~window
+    window |= seen
+    found: npt.NDArray[np.intp] = np.argwhere(new)
+    found += (rows.start, cols.start)
+    return found
+
+
+def reachable(obstacles: npt.NDArray[np.bool_], base: tuple[int, int]) -> npt.NDArray[np.bool_]:
+    """Cells reachable from ``base`` through cells not in ``obstacles`` (4-connected)."""
+    return distance_from(obstacles, base) >= 0
+
+
+def cells_left(
+    explored: npt.NDArray[np.bool_], known: npt.NDArray[np.bool_], base: tuple[int, int]
+) -> int:
+    """Cells a map still has to cover: not known as obstacles, reachable from the base over such
+    cells, not explored. An unknown cell counts as free until sensed; cells walled in by known
+    obstacles (the inside of an obstacle block no sensor reaches) drop out."""
+    return int((reachable(known, base) & ~explored).sum())
