@@ -25,6 +25,7 @@ from uavfleet.fusion.codec import (
     decode,
     delta_cells,
     encode,
+    obstacle_cells,
 )
 
 KEY = bytes(range(32))
@@ -45,6 +46,8 @@ BODIES = [
     VehicleState(3, Cell(4, 5), Cell(4, 6), 2, "GUIDED", 76.5, 1),
     VehicleState(3, Cell(0, 0), None, 0, "", None, 0),
     Delta((5, 7), 3, delta_cells([(1, 2, 1), (4, 6, 3)])),
+    Delta((5, 7), 3, delta_cells([(1, 2, 1)]), obstacle_cells([(0, 1), (4, 6)])),
+    Delta((5, 7), 3, delta_cells([]), obstacle_cells([(2, 2)])),
     Claim(Cell(2, 3), 17),
     Claim(None),
     CommandMsg(Command.RETURN),
@@ -62,6 +65,7 @@ def test_round_trip(body, key):
     if isinstance(body, Delta):
         assert msg.body.shape == body.shape and msg.body.num_agents == body.num_agents
         assert np.array_equal(msg.body.cells, body.cells)
+        assert np.array_equal(msg.body.obstacles, body.obstacles)
     else:
         assert msg.body == body
 
@@ -196,3 +200,24 @@ def test_state_header_layout_is_stable():
     assert data[:2] == b"UF"
     assert struct.unpack_from("<BBBHQB", data, 2) == (1, Kind.CLAIM, 0, 0x0102, 0x0A0B0C0D, 1)
     assert data[16:17] == b"m" and len(data) == 17 + 8
+
+
+def test_a_delta_without_obstacles_is_the_same_bytes_as_before_they_existed():
+    delta = Delta((5, 7), 3, delta_cells([(1, 2, 1)]))
+    # the envelope of a claim (8 body bytes) plus a 7-byte delta head and one 6-byte cell
+    assert len(encode(M, 1, 1, delta)) == len(encode(M, 1, 1, Claim(None))) - 8 + 7 + 6
+
+
+@pytest.mark.parametrize(
+    "body, cut, reason",
+    [
+        (Delta((5, 7), 3, delta_cells([(1, 2, 1)]), obstacle_cells([(5, 0)])), 0, "garbage"),
+        (Delta((5, 7), 3, delta_cells([]), obstacle_cells([(1, 1), (2, 2)])), 3, "truncated"),
+        (Delta((5, 7), 3, delta_cells([])), 0, "garbage"),
+    ],
+)  # fmt: skip
+def test_bad_sensed_obstacles_are_rejected(body, cut, reason):
+    data = encode(M, 1, 1, body)
+    with pytest.raises(DecodeError) as err:
+        decode(data[: len(data) - cut], M)
+    assert err.value.reason == reason

@@ -92,3 +92,40 @@ def test_apply_delta_rejects_misfits():
     with pytest.raises(DecodeError, match="sender"):
         apply_delta(fmap, 3, Delta(SHAPE, AGENTS, delta_cells([(1, 1, 1)])))
     assert not fmap.explored.any() and np.all(fmap.visits == 0)
+
+
+cell = st.tuples(st.integers(0, SHAPE[0] - 1), st.integers(0, SHAPE[1] - 1))
+
+
+@settings(max_examples=100, deadline=None, database=None)
+@given(st.lists(st.tuples(st.integers(0, AGENTS - 1), st.lists(cell, max_size=4)), max_size=6))
+def test_sensed_obstacles_merge_by_or_through_deltas_and_snapshots(reports):
+    """Obstacles arrive in deltas (any order, twice) and in snapshots: the same layer, the OR."""
+    from uavfleet.fusion.codec import obstacle_cells
+
+    want = np.zeros(SHAPE, dtype=bool)
+    deltas = []
+    for sender, cells in reports:
+        for r, c in cells:
+            want[r, c] = True
+        if cells:
+            deltas.append((sender, Delta(SHAPE, AGENTS, delta_cells([]), obstacle_cells(cells))))
+    fmap = FusionMap.empty(SHAPE, AGENTS)
+    for sender, delta in [*deltas, *reversed(deltas)]:
+        apply_delta(fmap, sender, decode(encode(M, sender, 1, delta), M).body)
+    assert np.array_equal(fmap.obstacles, want)
+    snap = FusionMap.empty(SHAPE, AGENTS)
+    assert would_change(snap, fmap) == bool(want.any())
+    snap.merge(wire(fmap))
+    assert snap.same_as(fmap) and not would_change(snap, fmap)
+
+
+def test_the_daemon_store_keeps_the_sensed_obstacles(tmp_path):
+    from uavfleet.fusion.daemon import MapStore
+
+    fmap = map_of([(0, 1, 1)])
+    fmap.obstacles[2, 3] = True
+    store = MapStore(tmp_path, "crdt")
+    store.save(fmap)
+    loaded = store.load()
+    assert loaded is not None and loaded.same_as(fmap) and loaded.obstacles[2, 3]

@@ -77,6 +77,12 @@ async def test_visits_state_claims_and_commands_cross(tmp_path):
         assert not b.return_requested
         a.request_return()
         await until(lambda: b.return_requested)
+
+        # sensed obstacles travel signed in a delta and are ORed into the other's map
+        assert a.record_obstacles([(0, 5), (4, 7)]) == 2
+        assert a.record_obstacles([(0, 5)]) == 0
+        await until(lambda: bool(b.fusion.obstacles[4, 7]))
+        assert b.fusion.obstacles.sum() == 2 and a.fusion.same_as(b.fusion)
     finally:
         await b.close()
         await a.close()

@@ -227,6 +227,16 @@ def test_refuses_another_spec_version(copy_dir):
         PolicyRuntime.load(copy_dir)
 
 
+def test_a_spec_1_policy_flies_declared_areas_only(copy_dir):
+    # spec 1 read the true obstacles: the same observation as spec 2 where all are declared
+    _edit_card(copy_dir, obs_spec_version=1)
+    assert PolicyRuntime.load(copy_dir).card.obs_spec_version == 1
+    with pytest.raises(PolicyError, match="with hidden obstacles it needs version 2"):
+        PolicyRuntime.load(copy_dir, hidden_terrain=True)
+    _edit_card(copy_dir, obs_spec_version=2)
+    assert PolicyRuntime.load(copy_dir, hidden_terrain=True).card.obs_spec_version == 2
+
+
 def test_refuses_another_action_table(copy_dir):
     _edit_card(copy_dir, actions=["WAIT", "DOWN", "UP", "LEFT", "RIGHT"])
     with pytest.raises(PolicyError, match="action table"):

@@ -25,7 +25,7 @@ from typing import Any
 
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.grid import ACTION_NAMES
-from uavfleet.core.observation import OBS_SPEC_VERSION
+from uavfleet.core.observation import spec_refusal
 
 CARD_NAME = "card.json"
 POLICY_NAME = "policy.pt"
@@ -216,15 +216,15 @@ def check_card(
     expect_grid: tuple[int, int] | None,
     expect_channels: tuple[str, ...],
     where: str,
+    hidden_terrain: bool = False,
 ) -> None:
-    """Raise :class:`PolicyError` unless the card fits what the agent will feed the policy."""
+    """Raise :class:`PolicyError` unless the card fits what the agent will feed the policy
+    (``hidden_terrain``: the area may hold obstacles that are not declared)."""
     if card.format != FORMAT:
         raise PolicyError(f"{where}: format {card.format!r} is not supported (want {FORMAT!r})")
-    if card.obs_spec_version != OBS_SPEC_VERSION:
-        raise PolicyError(
-            f"{where}: trained on observation spec version {card.obs_spec_version}, this "
-            f"agent builds version {OBS_SPEC_VERSION}"
-        )
+    refusal = spec_refusal(card.obs_spec_version, hidden_terrain=hidden_terrain)
+    if refusal is not None:
+        raise PolicyError(f"{where}: {refusal}")
     if tuple(card.channels) != tuple(expect_channels):
         raise PolicyError(
             f"{where}: channel tuple {list(card.channels)} does not match the observation "

@@ -44,6 +44,25 @@ OBS_SPEC_VERSION = 2
 #: read the true obstacle map, which version 2 reads too wherever every obstacle is declared;
 #: where some are hidden it is not the same, and the runtime refuses a version-1 policy there.
 SERVES_SPEC_VERSIONS = (1, 2)
+
+
+def spec_refusal(version: int, *, hidden_terrain: bool) -> str | None:
+    """Why this builder cannot serve a policy trained on observation spec ``version`` (None if
+    it can); ``hidden_terrain``: the area may hold obstacles that are not declared."""
+    if version not in SERVES_SPEC_VERSIONS:
+        served = ", ".join(map(str, SERVES_SPEC_VERSIONS))
+        return (
+            f"trained on observation spec version {version}; this agent builds version "
+            f"{OBS_SPEC_VERSION} and serves policies of versions {served}"
+        )
+    if version < 2 and hidden_terrain:
+        return (
+            f"trained on observation spec version {version}, whose obstacle channel is the true "
+            "map; with hidden obstacles it needs version 2 (re-export it with uavfleet export)"
+        )
+    return None
+
+
 OBS_CHANNELS: tuple[str, ...] = (
     "obstacle",
     "self",

@@ -24,7 +24,7 @@ import json
 import math
 import re
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
 
@@ -51,6 +51,8 @@ _HEAD = struct.Struct("<2sBBBHQB")  # magic, version, kind, flags, sender, seq, 
 _STATE = struct.Struct("<HHHHBfB")  # row, col, target row, target col, alt layer, battery, phase
 _DELTA_HEAD = struct.Struct("<HHBH")  # rows, cols, agents, n cells
 _DELTA_CELL = np.dtype([("row", "<u2"), ("col", "<u2"), ("count", "<u2")])
+_OBSTACLE_COUNT = struct.Struct("<H")
+_OBSTACLE_CELL = np.dtype([("row", "<u2"), ("col", "<u2")])
 _CLAIM = struct.Struct("<HHI")  # row, col (NO_CELL: release), priority
 _COMMAND = struct.Struct("<BH")  # command, target vehicle (SENDER_INFRA: everyone)
 _MAX_MODE = 32
@@ -104,11 +106,18 @@ class VehicleState:
 
 @dataclass(frozen=True, slots=True)
 class Delta:
-    """Cells the sender newly visited, with its own visit counter for each (its row of visits)."""
+    """Cells the sender newly visited, with its own visit counter for each (its row of visits),
+    and obstacles it newly sensed (merged by OR into the map's obstacle layer).
+
+    On the wire the obstacles follow the visited cells as ``u16 count`` and ``count`` (row, col)
+    pairs; a delta without any ends after its cells, byte for byte as before they existed."""
 
     shape: tuple[int, int]
     num_agents: int
     cells: npt.NDArray[np.void]  # structured [("row","col","count")] uint16
+    obstacles: npt.NDArray[np.void] = field(
+        default_factory=lambda: np.zeros(0, dtype=_OBSTACLE_CELL)
+    )  # structured [("row","col")] uint16
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,6 +155,14 @@ def delta_cells(cells: list[tuple[int, int, int]]) -> npt.NDArray[np.void]:
     return np.array(cells, dtype=_DELTA_CELL)
 
 
+def obstacle_cells(cells: npt.ArrayLike) -> npt.NDArray[np.void]:
+    """The structured array of a :class:`Delta`'s sensed obstacles from ``(row, col)`` pairs."""
+    pairs = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    out = np.zeros(len(pairs), dtype=_OBSTACLE_CELL)
+    out["row"], out["col"] = pairs[:, 0], pairs[:, 1]
+    return out
+
+
 # ---------------------------------------------------------------------------------- encoding
 
 
@@ -169,7 +186,11 @@ def _encode_body(body: Body) -> tuple[Kind, bytes]:
     if isinstance(body, Delta):
         cells = np.ascontiguousarray(body.cells, dtype=_DELTA_CELL)
         head = _DELTA_HEAD.pack(body.shape[0], body.shape[1], body.num_agents, len(cells))
-        return Kind.DELTA, head + cells.tobytes()
+        payload = head + cells.tobytes()
+        if len(body.obstacles):
+            found = np.ascontiguousarray(body.obstacles, dtype=_OBSTACLE_CELL)
+            payload += _OBSTACLE_COUNT.pack(len(found)) + found.tobytes()
+        return Kind.DELTA, payload
     if isinstance(body, FusionMap):
         return Kind.SNAPSHOT, body.encode()
     if isinstance(body, Claim):
@@ -232,15 +253,31 @@ def _decode_delta(data: bytes) -> Delta:
     if len(data) < _DELTA_HEAD.size:
         raise DecodeError("truncated", "delta header")
     rows, cols, agents, n = _DELTA_HEAD.unpack_from(data)
-    if rows == 0 or cols == 0 or agents == 0 or n == 0 or n > MAX_DELTA_CELLS:
+    if rows == 0 or cols == 0 or agents == 0 or n > MAX_DELTA_CELLS:
         raise DecodeError("garbage", f"delta {rows}x{cols}x{agents} with {n} cells")
-    want = _DELTA_HEAD.size + n * _DELTA_CELL.itemsize
-    if len(data) != want:
-        raise DecodeError("truncated" if len(data) < want else "garbage", "delta cells")
+    end = _DELTA_HEAD.size + n * _DELTA_CELL.itemsize
+    if len(data) < end:
+        raise DecodeError("truncated", "delta cells")
     cells = np.frombuffer(data, dtype=_DELTA_CELL, count=n, offset=_DELTA_HEAD.size)
     if (cells["row"] >= rows).any() or (cells["col"] >= cols).any() or (cells["count"] == 0).any():
         raise DecodeError("garbage", "delta cell out of the grid or with a zero count")
-    return Delta((rows, cols), agents, cells.copy())
+    found = np.zeros(0, dtype=_OBSTACLE_CELL)
+    if len(data) > end:  # the sensed obstacles
+        if len(data) < end + _OBSTACLE_COUNT.size:
+            raise DecodeError("truncated", "delta obstacle count")
+        (k,) = _OBSTACLE_COUNT.unpack_from(data, end)
+        want = end + _OBSTACLE_COUNT.size + k * _OBSTACLE_CELL.itemsize
+        if k == 0 or k > MAX_DELTA_CELLS or len(data) != want:
+            raise DecodeError(
+                "truncated" if len(data) < want else "garbage", "delta obstacle cells"
+            )
+        found = np.frombuffer(data, dtype=_OBSTACLE_CELL, count=k, offset=end + 2)
+        if (found["row"] >= rows).any() or (found["col"] >= cols).any():
+            raise DecodeError("garbage", "delta obstacle out of the grid")
+        found = found.copy()
+    if n == 0 and len(found) == 0:
+        raise DecodeError("garbage", "delta with neither cells nor obstacles")
+    return Delta((rows, cols), agents, cells.copy(), found)
 
 
 def _decode_body(kind: int, sender: int, data: bytes) -> Body:

@@ -1,9 +1,10 @@
 """Folding mesh messages into a fused map: pure functions over :class:`FusionMap`.
 
 A delta carries, for cells its sender visited, the sender's own visit counter (its row of the
-grow-only counters); applying it sets those cells explored and takes the element-wise max. That is
-the same OR / max join as :meth:`FusionMap.merge`, so applying deltas and snapshots in any order,
-any number of times, gives the same map.
+grow-only counters), and the obstacles it sensed; applying it sets those cells explored, takes the
+element-wise max and ORs the obstacles in. That is the same OR / max / OR join as
+:meth:`FusionMap.merge`, so applying deltas and snapshots in any order, any number of times, gives
+the same map.
 """
 
 from __future__ import annotations
@@ -16,7 +17,11 @@ from uavfleet.fusion.codec import DecodeError, Delta
 
 def would_change(fmap: FusionMap, other: FusionMap) -> bool:
     """True if merging ``other`` into ``fmap`` would change it."""
-    return bool((other.explored & ~fmap.explored).any() or (other.visits > fmap.visits).any())
+    return bool(
+        (other.explored & ~fmap.explored).any()
+        or (other.visits > fmap.visits).any()
+        or (other.obstacles & ~fmap.obstacles).any()
+    )
 
 
 def apply_delta(fmap: FusionMap, sender: int, delta: Delta) -> bool:
@@ -30,7 +35,13 @@ def apply_delta(fmap: FusionMap, sender: int, delta: Delta) -> bool:
     cols = delta.cells["col"].astype(np.intp)
     counts = delta.cells["count"].astype(np.uint16)
     row = fmap.visits[sender]
-    changed = bool((~fmap.explored[rows, cols]).any() or (counts > row[rows, cols]).any())
+    found = (delta.obstacles["row"].astype(np.intp), delta.obstacles["col"].astype(np.intp))
+    changed = bool(
+        (~fmap.explored[rows, cols]).any()
+        or (counts > row[rows, cols]).any()
+        or (~fmap.obstacles[found]).any()
+    )
     fmap.explored[rows, cols] = True
     np.maximum.at(row, (rows, cols), counts)
+    fmap.obstacles[found] = True
     return changed

@@ -242,6 +242,25 @@ class Mesh:
             self._publish(self.keys.delta(vid), body)
         return new
 
+    def record_obstacles(self, cells: Sequence[tuple[int, int]]) -> int:
+        """Obstacles this vehicle sensed (e.g. from :meth:`FusionMap.sense`'s result): OR them
+        into its map and publish the new ones in one signed delta; returns how many were new."""
+        vid, fmap = self._vehicle(), self.fusion
+        new = []
+        for cell in cells:
+            if not in_bounds(fmap.shape, cell):
+                raise MeshError(f"cell {tuple(cell)} is outside the {fmap.shape} grid")
+            if not fmap.obstacles[cell[0], cell[1]]:
+                fmap.obstacles[cell[0], cell[1]] = True
+                new.append((int(cell[0]), int(cell[1])))
+        if new:
+            self.version += 1
+            body = Delta(
+                fmap.shape, fmap.num_agents, codec.delta_cells([]), codec.obstacle_cells(new)
+            )
+            self._publish(self.keys.delta(vid), body)
+        return len(new)
+
     def merge(self, other: FusionMap) -> bool:
         """Fold a map in (e.g. from the daemon's store); True if anything changed."""
         if self._fusion is None:

@@ -84,6 +84,7 @@ class Decider:
     def __post_init__(self) -> None:
         h, w = self.grid.grid_shape
         self._explored = np.zeros((h, w), dtype=bool)
+        self._sensed = np.zeros((h, w), dtype=bool)  # the map's sensed obstacles, padded
         self._visits = np.zeros((self.num_agents, h, w), dtype=np.uint16)
         # Static obstacles only: the way home does not change during a mission.
         self._home = distance_from(self.grid.obstacles, self.grid.base)
@@ -114,7 +115,8 @@ class Decider:
             self._visits = np.zeros((fusion.num_agents, *self.grid.grid_shape), dtype=np.uint16)
         self._explored[:rows, :cols] = fusion.explored
         self._visits[:, :rows, :cols] = fusion.visits
-        padded = FusionMap(self._explored, self._visits)
+        self._sensed[:rows, :cols] = fusion.obstacles
+        padded = FusionMap(self._explored, self._visits, self._sensed)
         positions = np.array([own, *teammates], dtype=np.int64).reshape(-1, 2)
         return observe(self.grid.obstacles, padded, positions, 0, phase, self.grid.base)
 

@@ -86,6 +86,7 @@ class PolicyRuntime:
         expect_grid: tuple[int, int] | None = None,
         expect_channels: tuple[str, ...] = OBS_CHANNELS,
         num_threads: int | None = 1,
+        hidden_terrain: bool = False,
     ) -> PolicyRuntime:
         """Read ``card.json`` and ``policy.pt`` from ``directory`` and verify them.
 
@@ -96,7 +97,13 @@ class PolicyRuntime:
             raise PolicyError(f"{directory}: no such policy folder")
         card = read_card(directory)
         where = f"policy {directory}"
-        check_card(card, expect_grid=expect_grid, expect_channels=expect_channels, where=where)
+        check_card(
+            card,
+            expect_grid=expect_grid,
+            expect_channels=expect_channels,
+            where=where,
+            hidden_terrain=hidden_terrain,
+        )
         path = directory / POLICY_NAME
         if not path.is_file():
             raise PolicyError(f"{where}: no {POLICY_NAME}")
