@@ -86,8 +86,9 @@ class CoverageEnv(ParallelEnv[AgentID, npt.NDArray[np.float32], int]):  # type: 
         else:
             self._episode += 1
         self._started = True
-        self.scenario = self.source.draw(0, self._episode, 1, self.np_random)
-        self.world.load(0, self.scenario, self.np_random)
+        drawn = self.source.draw(0, self._episode, 1, self.np_random)
+        # as flown: the obstacles hidden this episode are marked undeclared
+        self.scenario = self.world.load(0, drawn, self.np_random)
         self.agents = list(self.possible_agents)
         self.last_metrics = None
         obs = self._obs()

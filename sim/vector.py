@@ -132,8 +132,8 @@ class VectorEnv:
 
     def _load(self, b: int) -> None:
         scn = self.source.draw(b, int(self._episode[b]), self.num_envs, self._rngs[b])
-        self.scenarios[b] = scn
-        self.world.load(b, scn, self._rngs[b])
+        # as flown: the obstacles hidden this episode are marked undeclared
+        self.scenarios[b] = self.world.load(b, scn, self._rngs[b])
 
     def _observe(self) -> npt.NDArray[Any]:
         if not self._reuse:

@@ -250,8 +250,9 @@ class World:
 
     # ------------------------------------------------------------------ loading
 
-    def load(self, b: int, scn: Scenario, rng: np.random.Generator | None = None) -> None:
-        """Put scenario ``scn`` into environment ``b`` and reset that environment's state.
+    def load(self, b: int, scn: Scenario, rng: np.random.Generator | None = None) -> Scenario:
+        """Put scenario ``scn`` into environment ``b`` and reset that environment's state; returns
+        the scenario as flown (with the obstacles hidden this episode marked undeclared).
 
         With observation noise, the episode's noise generator is drawn from ``rng`` here, so the
         noise of the observation returned at the end of an episode (which the single env makes
@@ -313,6 +314,7 @@ class World:
         self.present[b] = True
         self.makespan[b] = 0 if self.gt_left[b] == 0 else -1
         self._update_phases(b)
+        return scn
 
     def _load_terrain(self, b: int, scn: Scenario, starts: npt.NDArray[np.int64]) -> None:
         """What every map copy knows at take-off: the declared obstacles, and what each UAV

@@ -21,6 +21,7 @@ BASELINE_NAMES: tuple[str, ...] = (
     "greedy",
     "greedy-noholes",
     "partition",
+    "partition-static",
 )
 
 
@@ -40,6 +41,8 @@ def make_baseline(name: str) -> Policy:
         return GreedyFrontier(noholes=True)
     if name == "partition":
         return PartitionPlanner()
+    if name == "partition-static":
+        return PartitionPlanner(replan=False)
     raise UnknownBaselineError(
         f"unknown baseline {name!r}; choose from {', '.join(BASELINE_NAMES)} or 'all'"
     )

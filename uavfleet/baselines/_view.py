@@ -66,6 +66,18 @@ def teammate_cells(obs_i: npt.NDArray[np.float32]) -> list[Cell]:
     return [Cell(*divmod(int(f), width)) for f in np.flatnonzero(obs_i[TEAMMATES] > 0.5)]
 
 
+def vanished(obs: npt.NDArray[np.float32]) -> set[int]:
+    """Agents no teammate sees any more: lost UAVs whose liveliness lapsed (their claims lapse
+    with it). Agent j's cell is read off its own observation, its presence off the others'."""
+    n = len(obs)
+    if n < 2:
+        return set()
+    cells = np.argmax(obs[:, SELF].reshape(n, -1), axis=1)
+    seen = obs[:, TEAMMATES].reshape(n, -1)[:, cells] > 0.5  # [viewer, agent]
+    np.fill_diagonal(seen, False)
+    return {int(j) for j in np.flatnonzero(~seen.any(axis=0))}
+
+
 def route_to(dist_from_src: npt.NDArray[np.int32], target: tuple[int, int]) -> list[Cell]:
     """Cells of a shortest path from the source of ``dist_from_src`` to ``target``, the source
     excluded and the target included, read off the field by walking back (no second BFS)."""

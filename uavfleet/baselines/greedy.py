@@ -32,6 +32,7 @@ from uavfleet.baselines._view import (
     pick_target,
     read_view,
     unexplored_neighbour_counts,
+    vanished,
 )
 from uavfleet.core import Action, Cell, Phase, Scenario, distance_field, distance_from
 from uavfleet.core.grid import ActionMask, move
@@ -64,9 +65,13 @@ class GreedyFrontier:
         plain: npt.NDArray[np.int32] | None = None
         actions = np.zeros(n, dtype=np.int64)
         next_cells: set[Cell] = set()
+        gone = vanished(obs)
         for i in range(n):
             view = read_view(obs[i])
-            if view.phase is not Phase.EXPLORING:
+            if i in gone:
+                self.claims.pop(i, None)  # a lost UAV's claim lapses with its liveliness
+                action = Action.WAIT
+            elif view.phase is not Phase.EXPLORING:
                 self.claims.pop(i, None)
                 action = home_action(view, masks[i])
             else:

@@ -20,12 +20,27 @@
    region, with the "leave no holes" tie-break (fewest unvisited neighbours, then row-major);
    a region's tour never leaves it, so the UAVs never meet.
 
-It reads the scenario given to :meth:`PartitionPlanner.reset` (centralized, offline) and then
-flies the plans; its makespan is the bar decentralized methods are held to.
+It reads the scenario given to :meth:`PartitionPlanner.reset` (centralized, offline: the
+declared obstacles only) and then flies the plans; its makespan is the bar decentralized methods
+are held to.
+
+Unknown terrain and lost vehicles (docs/evaluation.md):
+
+* ``partition`` keeps a perfect central link: it knows every obstacle any UAV has sensed and
+  every cell any UAV has covered. When a UAV's remaining route meets a newly found obstacle it
+  tours that UAV's region again around what is known (all regions again if the obstacle cut the
+  region in two); when a UAV is lost (its liveliness lapsed: no teammate sees it any more) it
+  splits the cells still to cover among the survivors, from where they are.
+* ``partition-static`` plans once and never replans, as a ground station that hands out a survey
+  does. A route that meets a known obstacle is repaired on the spot: the obstacle cells are cut
+  out and the shortest detour on the UAV's known map to the next free cell of its route spliced
+  in. A lost teammate's region is not reassigned; it is covered only by the rule both variants
+  share: a UAV done with its own route sweeps the route of the one with the most cells left.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,12 +49,14 @@ import numpy.typing as npt
 from uavfleet.baselines._view import (
     MOVES,
     TEAMMATES,
+    AgentView,
     first_step,
     home_action,
     pick_target,
     read_view,
     route_to,
     unexplored_neighbour_counts,
+    vanished,
 )
 from uavfleet.core import (
     Action,
@@ -62,15 +79,19 @@ def assign_regions(
 
 
 def region_tour(
-    obstacles: npt.NDArray[np.bool_], region: npt.NDArray[np.bool_], start: tuple[int, int]
+    obstacles: npt.NDArray[np.bool_],
+    region: npt.NDArray[np.bool_],
+    start: tuple[int, int],
+    todo: npt.NDArray[np.bool_] | None = None,
 ) -> list[Cell]:
-    """A walk from ``start`` over every cell of the connected ``region`` (``bool [H, W]``):
-    nearest unvisited cell next, ties to the fewest unvisited neighbours. It never leaves the
-    region once in it; a start outside the region (a UAV boxed in by its teammates' starts)
-    first flies the shortest way in. Returns the cells in order, ``start`` first."""
+    """A walk from ``start`` over every cell of the connected ``region`` (``bool [H, W]``; only
+    its ``todo`` cells when given): nearest unvisited cell next, ties to the fewest unvisited
+    neighbours. It never leaves the region once in it; a start outside the region (a UAV boxed
+    in by its teammates' starts) first flies the shortest way in. Returns the cells in order,
+    ``start`` first."""
     blocked = obstacles | ~region
     rows, cols = region.shape
-    unvisited = region.copy()
+    unvisited = region.copy() if todo is None else region & todo
     pos = Cell(int(start[0]), int(start[1]))
     path = [pos]
     if not region[pos]:
@@ -265,9 +286,12 @@ def balance_counts(
 
 
 def _tours(
-    obstacles: npt.NDArray[np.bool_], owner: npt.NDArray[np.int64], starts: tuple[Cell, ...]
+    obstacles: npt.NDArray[np.bool_],
+    owner: npt.NDArray[np.int64],
+    starts: tuple[Cell, ...],
+    todo: npt.NDArray[np.bool_] | None = None,
 ) -> tuple[tuple[Cell, ...], ...]:
-    return tuple(tuple(region_tour(obstacles, owner == i, s)) for i, s in enumerate(starts))
+    return tuple(tuple(region_tour(obstacles, owner == i, s, todo)) for i, s in enumerate(starts))
 
 
 def spread_seeds(obstacles: npt.NDArray[np.bool_], starts: tuple[Cell, ...]) -> tuple[Cell, ...]:
@@ -302,12 +326,31 @@ def spread_seeds(obstacles: npt.NDArray[np.bool_], starts: tuple[Cell, ...]) -> 
 def plan_coverage(
     scenario: Scenario, *, count_iterations: int = 200, tour_moves: int = 24
 ) -> CoveragePlan:
-    """Balanced regions and their tours for ``scenario`` (deterministic): the better of the
-    plans grown from the UAVs' starts and from :func:`spread_seeds` (flown from the starts)."""
-    obstacles = np.asarray(scenario.obstacles)
+    """Balanced regions and their tours for ``scenario``'s declared obstacles (deterministic):
+    the better of the plans grown from the UAVs' starts and from :func:`spread_seeds` (flown
+    from the starts)."""
+    return plan_residual(
+        np.asarray(scenario.declared_obstacles),
+        scenario.starts,
+        None,
+        count_iterations=count_iterations,
+        tour_moves=tour_moves,
+    )
+
+
+def plan_residual(
+    obstacles: npt.NDArray[np.bool_],
+    starts: tuple[Cell, ...],
+    todo: npt.NDArray[np.bool_] | None,
+    *,
+    count_iterations: int = 200,
+    tour_moves: int = 24,
+) -> CoveragePlan:
+    """:func:`plan_coverage` for UAVs at ``starts`` that still have the ``todo`` cells to cover
+    (None: every free cell), on the map ``obstacles``."""
     plans = [
-        _plan_from(obstacles, sites, scenario.starts, count_iterations, tour_moves)
-        for sites in (scenario.starts, spread_seeds(obstacles, scenario.starts))
+        _plan_from(obstacles, sites, starts, count_iterations, tour_moves, todo)
+        for sites in (starts, spread_seeds(obstacles, starts))
     ]
     return min(plans, key=lambda p: p.makespan)
 
@@ -318,8 +361,10 @@ def _plan_from(
     starts: tuple[Cell, ...],
     count_iterations: int,
     tour_moves: int,
+    todo: npt.NDArray[np.bool_] | None = None,
 ) -> CoveragePlan:
-    """Regions grown from ``sites``, toured from ``starts``.
+    """Regions grown from ``sites``, toured from ``starts`` (over their ``todo`` cells only when
+    given: the offsets then balance those, and single-cell balancing is skipped).
 
     Offsets first bring the weighted Voronoi regions near equal size (integer distances make
     whole bands of cells flip at once, so they cannot finish the job); single boundary-cell
@@ -327,21 +372,23 @@ def _plan_from(
     split's); last, up to ``tour_moves`` transfers from the region with the longest tour are
     tried and kept when they shorten the makespan.
     """
-    free = ~obstacles
+    # the free space the UAVs can reach (a hidden obstacle walled in by declared ones is not)
+    free = distance_from(obstacles, starts[0]) >= 0
+    work = free if todo is None else free & todo
     n = len(starts)
     sources = np.zeros((n, *obstacles.shape), dtype=bool)
     for i, s in enumerate(sites):
         sources[i][s] = True
     raw = distance_field(obstacles[None], sources).astype(np.float64)
     dists = np.where(raw >= 0, raw, np.inf)
-    target = free.sum() / n
+    target = work.sum() / n
     scale = max(1.0, float(np.sqrt(target)))
 
     offsets = np.zeros(n)
     best_owner, best_size = assign_regions(dists, offsets, free), np.inf
     for it in range(count_iterations):
         owner = assign_regions(dists, offsets, free)
-        sizes = np.bincount(owner[free], minlength=n).astype(np.float64)
+        sizes = np.bincount(owner[work], minlength=n).astype(np.float64)
         # Offsets that hand a UAV's own start cell to another UAV are not a partition we can
         # fly (that region would be empty); zero offsets never do, so a valid one exists.
         keeps_starts = all(owner[s] == i for i, s in enumerate(sites))
@@ -350,14 +397,15 @@ def _plan_from(
         if sizes.max() - sizes.min() <= 1:
             break
         offsets += (0.1 / (1.0 + it / 30.0)) * (sizes - target) / scale
-    owner = balance_counts(best_owner, dists, sites)
-
-    best = CoveragePlan(owner, _tours(obstacles, owner, starts))
-    # Cell transfers can leave thin, winding regions whose tours backtrack a lot; keep the
-    # plain weighted-Voronoi split when its tours are shorter.
-    voronoi = CoveragePlan(best_owner, _tours(obstacles, best_owner, starts))
-    if voronoi.makespan < best.makespan:
-        best = voronoi
+    voronoi = CoveragePlan(best_owner, _tours(obstacles, best_owner, starts, todo))
+    best = voronoi
+    if todo is None:
+        owner = balance_counts(best_owner, dists, sites)
+        best = CoveragePlan(owner, _tours(obstacles, owner, starts))
+        # Cell transfers can leave thin, winding regions whose tours backtrack a lot; keep the
+        # plain weighted-Voronoi split when its tours are shorter.
+        if voronoi.makespan < best.makespan:
+            best = voronoi
     for _ in range(tour_moves):
         lengths = np.array([len(p) - 1 for p in best.paths])
         donor = int(np.argmax(lengths))
@@ -365,7 +413,7 @@ def _plan_from(
         trial = best.owner.copy()
         if not wants.any() or not _transfer_once(trial, donor, wants, dists, lengths, sites[donor]):
             break
-        plan = CoveragePlan(trial, _tours(obstacles, trial, starts))
+        plan = CoveragePlan(trial, _tours(obstacles, trial, starts, todo))
         if plan.makespan >= best.makespan:
             break
         best = plan
@@ -377,38 +425,62 @@ class PartitionPlanner:
 
     A UAV whose own tour is done helps the UAV with the most plan cells still unexplored
     (shared out among helpers), sweeping that plan backwards from its far end, so an uneven
-    split costs less than the longest tour.
+    split costs less than the longest tour. ``replan`` (``partition``) replans on found
+    obstacles and lost UAVs; without it (``partition-static``) routes are only repaired (see
+    the module docstring).
     """
 
-    name = "partition"
-
-    def __init__(self, *, tour_moves: int = 24, help_others: bool = True) -> None:
+    def __init__(
+        self, *, tour_moves: int = 24, help_others: bool = True, replan: bool = True
+    ) -> None:
         self.tour_moves = tour_moves
         self.help_others = help_others
+        self.replan = replan
+        self.name = "partition" if replan else "partition-static"
         self.plan: CoveragePlan | None = None
+        self._paths: list[list[Cell]] = []
         self._index: list[int] = []
         self._blocked: list[int] = []
         self._cells: list[npt.NDArray[np.int64]] = []
+        self._known: npt.NDArray[np.bool_] | None = None
+        self._lost: set[int] = set()
+        self._trail: dict[int, list[tuple[Cell, Cell]]] = {}
         self._rng = np.random.default_rng(0)
 
     def reset(self, scenario: Scenario, seed: int) -> None:
         self._rng = np.random.default_rng(seed)
         self.plan = plan_coverage(scenario, tour_moves=self.tour_moves)
-        self._index = [0] * scenario.num_agents
+        self._set_paths(range(scenario.num_agents), self.plan.paths)
         self._blocked = [0] * scenario.num_agents
-        self._cells = [np.array(p, dtype=np.int64).reshape(-1, 2) for p in self.plan.paths]
+        self._known = None
+        self._lost = set()
+        self._trail = {}
+
+    def _set_paths(self, agents: Iterable[int], paths: Iterable[Sequence[Cell]]) -> None:
+        for i, path in zip(agents, paths, strict=True):
+            if i == len(self._paths):
+                self._paths.append([])
+                self._index.append(0)
+                self._cells.append(np.zeros((0, 2), dtype=np.int64))
+            self._paths[i] = list(path)
+            self._index[i] = 0
+            self._cells[i] = np.array(path, dtype=np.int64).reshape(-1, 2)
 
     def act(self, obs: npt.NDArray[np.float32], masks: ActionMask) -> npt.NDArray[np.int64]:
         if self.plan is None:
             raise RuntimeError("PartitionPlanner.act called before reset")
         n = len(obs)
+        views = [read_view(o) for o in obs]
+        self._update(obs, views)
         actions = np.zeros(n, dtype=np.int64)
         next_cells: set[Cell] = set()
         helped = np.zeros(n)
         taken: set[Cell] = set()
         for i in range(n):
-            view = read_view(obs[i])
-            if view.phase is not Phase.EXPLORING:
+            view = views[i]
+            if i in self._lost:
+                action = Action.WAIT  # a lost UAV has no say
+            elif view.phase is not Phase.EXPLORING:
                 action = home_action(view, masks[i])
             else:
                 own = self._follow(i, view.position, view.obstacles, view.unexplored, masks[i])
@@ -426,6 +498,72 @@ class PartitionPlanner:
             actions[i] = action
         return actions
 
+    def _update(self, obs: npt.NDArray[np.float32], views: list[AgentView]) -> None:
+        """Fold in what changed since the last step: obstacles found (by any UAV: the central
+        link is perfect) and UAVs lost (no teammate sees them any more)."""
+        known = np.logical_or.reduce([v.obstacles for v in views])
+        found = known if self._known is None else known & ~self._known
+        self._known = known
+        positions = [v.position for v in views]
+        lost = vanished(obs)
+        if not self.replan:
+            if found.any():
+                for i in range(len(self._paths)):
+                    self._repair(i, known)
+            return
+        explored = np.logical_or.reduce([v.explored for v in views])
+        todo = ~explored & ~known
+        if lost - self._lost:
+            self._lost |= lost
+            self._replan_all(known, positions, todo)
+            return
+        if not found.any():
+            return
+        for i in range(len(self._paths)):
+            rest = self._cells[i][self._index[i] + 1 :]
+            if i in self._lost or not found[rest[:, 0], rest[:, 1]].any():
+                continue
+            region = (self.plan.owner == i) & ~known if self.plan is not None else ~known
+            try:
+                tour = region_tour(known, region, positions[i], todo)
+            except ValueError:  # the obstacle cut the region in two: split the work again
+                self._replan_all(known, positions, todo)
+                return
+            self._set_paths([i], [tour])
+
+    def _replan_all(
+        self, known: npt.NDArray[np.bool_], positions: list[Cell], todo: npt.NDArray[np.bool_]
+    ) -> None:
+        survivors = [i for i in range(len(positions)) if i not in self._lost]
+        plan = plan_residual(
+            known, tuple(positions[i] for i in survivors), todo, tour_moves=self.tour_moves
+        )
+        owner = np.full_like(plan.owner, -1)
+        for k, i in enumerate(survivors):
+            owner[plan.owner == k] = i
+        self.plan = CoveragePlan(owner, plan.paths)
+        self._set_paths(survivors, plan.paths)
+        self._set_paths(sorted(self._lost), [[positions[i]] for i in sorted(self._lost)])
+
+    def _repair(self, agent: int, known: npt.NDArray[np.bool_]) -> None:
+        """Cut the known obstacles out of the rest of ``agent``'s route and splice in the
+        shortest detour on the known map from its last reached cell to the next free one."""
+        path = self._paths[agent]
+        k = self._index[agent]
+        rest = path[k + 1 :]
+        if not any(known[c] for c in rest):
+            return
+        out = path[: k + 1]
+        for cell in rest:
+            if known[cell]:
+                continue
+            if abs(cell.row - out[-1].row) + abs(cell.col - out[-1].col) > 1:
+                out.extend(route_to(distance_from(known, out[-1]), cell))
+            else:
+                out.append(cell)
+        self._paths[agent] = out
+        self._cells[agent] = np.array(out, dtype=np.int64).reshape(-1, 2)
+
     def _follow(
         self,
         agent: int,
@@ -435,9 +573,10 @@ class PartitionPlanner:
         mask: ActionMask,
     ) -> Action | None:
         """The next move along the agent's own plan; ``None`` once the plan is flown."""
-        assert self.plan is not None
-        path = self.plan.paths[agent]
+        path = self._paths[agent]
         k = self._index[agent]
+        if k + 1 >= len(path):
+            return None  # flown to its end: helping others may take it off its last cell
         if k + 1 < len(path) and position == path[k + 1]:
             k += 1  # the last move went through
         if position != path[k]:
@@ -484,9 +623,18 @@ class PartitionPlanner:
             return Action.WAIT
         helped[donor] += 1
         taken.add(target)
+        view = read_view(obs_i)
+        # Two helpers that dodge each other in step swing back and forth forever: one back
+        # where it was two steps ago, with the same target, waits with probability 1/2.
+        trail = self._trail.setdefault(agent, [])
+        now = (view.position, target)
+        swinging = len(trail) == 2 and trail[0] == now and trail[1][0] != view.position
+        trail.append(now)
+        del trail[:-2]
+        if swinging and self._rng.random() < 0.5:
+            return Action.WAIT
         # Fly around teammates; if they close the way (a one-cell door), step aside at random
         # rather than stand in front of a UAV that is flying its own plan.
-        view = read_view(obs_i)
         blocked = view.obstacles | (obs_i[TEAMMATES] > 0.5)
         dist = distance_from(blocked, view.position)
         if dist[target] > 0:

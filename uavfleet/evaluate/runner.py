@@ -78,6 +78,9 @@ class EvalOptions:
     seeds: int = 1
     base_seed: int = 0
     chunk_size: int = 10
+    hidden_obstacles: float = 0.0
+    sense_radius: int = 1
+    lose_uavs: int = 0
 
     def sim_kwargs(self) -> dict[str, Any]:
         return {
@@ -86,6 +89,9 @@ class EvalOptions:
             "comm_delay": self.comm_delay,
             "obs_noise": self.obs_noise,
             "auto_return": self.auto_return,
+            "hidden_obstacles": self.hidden_obstacles,
+            "sense_radius": self.sense_radius,
+            "lose_uavs": self.lose_uavs,
         }
 
 
@@ -111,12 +117,14 @@ class EvalResult:
 # --------------------------------------------------------------------------- policies
 
 
-def _load_runtime(directory: str, expect_grid: tuple[int, int] | None) -> Any:
+def _load_runtime(
+    directory: str, expect_grid: tuple[int, int] | None, hidden_terrain: bool = False
+) -> Any:
     try:
         from uavfleet.onboard.runtime import PolicyRuntime
     except ImportError as exc:  # pragma: no cover - the runtime ships with the package
         raise EvalError(f"learned policies need uavfleet.onboard.runtime: {exc}") from None
-    return PolicyRuntime.load(directory, expect_grid=expect_grid)
+    return PolicyRuntime.load(directory, expect_grid=expect_grid, hidden_terrain=hidden_terrain)
 
 
 class FallbackPolicy:
@@ -158,12 +166,12 @@ class FallbackPolicy:
         return actions
 
 
-def _make_policies(spec: MethodSpec, count: int) -> list[Policy]:
+def _make_policies(spec: MethodSpec, count: int, hidden_terrain: bool) -> list[Policy]:
     if spec.baseline is not None:
         return [make_baseline(spec.baseline) for _ in range(count)]
     assert spec.policy_dir is not None
     # A runtime is a pure function of the observation: one instance serves every env.
-    runtime = _load_runtime(spec.policy_dir, spec.grid_shape)
+    runtime = _load_runtime(spec.policy_dir, spec.grid_shape, hidden_terrain)
     if spec.fallback is None:
         return [runtime] * count
     return [FallbackPolicy(runtime, spec.fallback) for _ in range(count)]
@@ -220,10 +228,14 @@ def run_chunk(task: _Task) -> tuple[list[dict[str, Any]], npt.NDArray[np.int16] 
     b = len(scenarios)
     seed0 = opts.base_seed + SEED_STRIDE * task.repeat + task.first
     env = sim.make_vector_env(scenarios, num_envs=b, **opts.sim_kwargs())
-    policies = _make_policies(spec, b)
-    for k, (policy, scn) in enumerate(zip(policies, scenarios, strict=True)):
+    obs = env.reset(seed=seed0)
+    # the scenarios as flown: a planner sees only the obstacles declared this episode
+    flown = list(env.scenarios)
+    hidden = any(s.hidden_count for s in flown)
+    policies = _make_policies(spec, b, hidden)
+    for k, (policy, scn) in enumerate(zip(policies, flown, strict=True)):
         policy.reset(scn, seed0 + k)
-    stats = fly_episodes(env, policies, env.reset(seed=seed0))
+    stats = fly_episodes(env, policies, obs)
     env.close()
     rows = []
     for k in range(b):
@@ -246,6 +258,15 @@ def run_chunk(task: _Task) -> tuple[list[dict[str, Any]], npt.NDArray[np.int16] 
                     if ep.makespan is not None and ep.lower_bound > 0
                     else None
                 ),
+                "survivor_lower_bound": int(ep.survivor_lower_bound),
+                "survivor_ratio": (
+                    ep.makespan / ep.survivor_lower_bound
+                    if ep.makespan is not None and ep.survivor_lower_bound > 0
+                    else None
+                ),
+                "lost_agents": list(ep.lost_agents),
+                "hidden_obstacles": int(ep.hidden_obstacles),
+                "obstacles_found": int(ep.obstacles_found),
                 "returned": int(ep.returned),
                 "all_returned": bool(ep.all_returned),
                 "illegal_moves": int(ep.illegal_moves),
@@ -258,6 +279,9 @@ def run_chunk(task: _Task) -> tuple[list[dict[str, Any]], npt.NDArray[np.int16] 
                 "comm_loss": opts.comm_loss,
                 "comm_delay": opts.comm_delay,
                 "obs_noise": opts.obs_noise,
+                "hidden_share": opts.hidden_obstacles,
+                "sense_radius": opts.sense_radius,
+                "lose_uavs": opts.lose_uavs,
             }
         )
     owner = None
