@@ -1,5 +1,7 @@
 """Baselines under unknown terrain and lost UAVs: the pieces that do not need the simulator."""
 
+import itertools
+
 import numpy as np
 
 from tests.baselines.conftest import grid, observe_all
@@ -43,7 +45,7 @@ def test_a_static_route_is_repaired_around_a_found_obstacle():
     # every other route cell still comes, in order, and each step is one cell
     rest = iter(after)
     assert all(any(cell == c for c in rest) for cell in before if cell != blocked)
-    assert all(abs(a.row - b.row) + abs(a.col - b.col) == 1 for a, b in zip(after, after[1:]))
+    assert all(abs(a.row - b.row) + abs(a.col - b.col) == 1 for a, b in itertools.pairwise(after))
     assert not any(known[c] for c in after)
 
 

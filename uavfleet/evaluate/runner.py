@@ -230,7 +230,7 @@ def run_chunk(task: _Task) -> tuple[list[dict[str, Any]], npt.NDArray[np.int16] 
     env = sim.make_vector_env(scenarios, num_envs=b, **opts.sim_kwargs())
     obs = env.reset(seed=seed0)
     # the scenarios as flown: a planner sees only the obstacles declared this episode
-    flown = list(env.scenarios)
+    flown = [s for s in env.scenarios if s is not None]
     hidden = any(s.hidden_count for s in flown)
     policies = _make_policies(spec, b, hidden)
     for k, (policy, scn) in enumerate(zip(policies, flown, strict=True)):
