@@ -66,3 +66,14 @@ def test_sim_command_reports_bad_input(capsys, tmp_path):
     bad.write_text('{"grid": ["..x"]}')
     assert main(["sim", "--env", str(bad)]) == 2
     assert "error:" in capsys.readouterr().err
+
+
+def test_sim_command_flies_hidden_terrain_and_a_lost_uav(capsys):
+    argv = ["sim", "--env", "random:10x10:0.2:3", "--json", "--policy", "greedy"]
+    assert main([*argv, "--hidden-obstacles", "1", "--lose-uavs", "1", "--sense-radius", "2"]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["coverage"] == 1.0 and len(metrics["lost_agents"]) == 1
+    assert metrics["obstacles_found"] == metrics["hidden_obstacles"] > 0
+    assert main([*argv, "--sense-radius", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: sense radius must be") and "Traceback" not in err

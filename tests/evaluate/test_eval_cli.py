@@ -35,12 +35,12 @@ def test_eval_writes_results_table_and_figures(suite_file, tmp_path, capsys):
     rc = main(["eval", "--suite", str(suite_file), "--baselines", "all", "--out", str(out)])
     assert rc == 0
     rows = _rows(out)
-    assert len(rows) == 5 * 3
+    assert len(rows) == 6 * 3
     assert all(ROW_FIELDS <= set(r) for r in rows)
     assert [r["method"] for r in rows[:3]] == ["random"] * 3
     assert {r["scenario"] for r in rows} == {"tiny-0", "tiny-1", "tiny-2"}
     for r in rows:
-        if r["method"] in ("greedy", "greedy-noholes", "partition"):
+        if r["method"] in ("greedy", "greedy-noholes", "partition", "partition-static"):
             assert r["coverage"] == 1.0 and r["makespan"] >= r["lower_bound"]
             assert r["makespan_ratio"] == r["makespan"] / r["lower_bound"]
     table = (out / "table.md").read_text()
@@ -106,6 +106,11 @@ def test_learned_policy_with_and_without_fallback(suite_file, tmp_path, waiting_
         (["--comm-loss", "1.5"], "loss"),
         (["--policy", "/nonexistent/policy"], "no such folder"),
         (["--sweep", "--sweep-losses", "0,x"], "sweep-losses"),
+        (["--sense-radius", "0"], "sense radius must be"),
+        (["--hidden-obstacles", "2"], "hidden_obstacles must be a share in [0, 1]"),
+        (["--lose-uavs", "-1"], "lose_uavs must be a whole number >= 0"),
+        (["--lose-uavs", "2"], "at least one of the 2 UAVs"),
+        (["--sweep", "--robustness"], "two studies"),
     ],
 )
 def test_bad_options_exit_2_with_a_message(suite_file, tmp_path, capsys, extra, message):
@@ -167,3 +172,49 @@ def test_record_writes_the_figures_into_the_policy_card(
     argv = ["eval", "--suite", str(suite_file), "--baselines", "greedy", "--record"]
     assert main([*argv, "--out", str(tmp_path / "c")]) == 2
     assert "exactly one --policy" in capsys.readouterr().err
+
+
+def test_robustness_runs_each_condition_alone_and_together(suite_file, tmp_path):
+    out = tmp_path / "robust"
+    argv = ["eval", "--suite", str(suite_file), "--baselines", "greedy,partition-static"]
+    assert main([*argv, "--out", str(out), "--robustness", "--maps", "1", "--no-progress"]) == 0
+    rows = _rows(out)
+    conds = {(r["hidden_share"], r["lose_uavs"], r["comm_loss"], r["comm_delay"]) for r in rows}
+    for want in [(0.0, 0, 0.0, 0), (1.0, 0, 0.0, 0), (0.0, 1, 0.0, 0), (0.0, 0, 0.1, 2)]:
+        assert want in conds
+    assert (1.0, 1, 0.1, 2) in conds  # all together
+    assert len(conds) == 7  # and the sweep's extra levels (no 2 lost of 2 UAVs)
+    hidden = [r for r in rows if r["hidden_share"] == 1.0]
+    assert all(r["hidden_obstacles"] > 0 and r["obstacles_found"] > 0 for r in hidden)
+    lost = [r for r in rows if r["lose_uavs"] == 1]
+    assert all(len(r["lost_agents"]) == 1 for r in lost)
+    assert all(r["survivor_lower_bound"] > r["lower_bound"] for r in lost)
+    assert all(r["coverage"] == 1.0 for r in rows if r["method"] == "greedy")
+    table = (out / "table.md").read_text()
+    assert "## Robustness" in table and "| greedy | " in table and "surv." in table
+    for factor in ("hidden", "lost", "comm"):
+        assert (out / f"robustness_{factor}.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_robust_suite_flies_its_own_conditions(tmp_path):
+    out = tmp_path / "r"
+    argv = ["eval", "--suite", "robust-20x20", "--maps", "1", "--baselines", "greedy"]
+    assert main([*argv, "--out", str(out), "--no-progress"]) == 0
+    (row,) = _rows(out)
+    assert (row["comm"], row["comm_loss"], row["comm_delay"]) == ("per-agent", 0.1, 2)
+    assert row["lose_uavs"] == 1 and len(row["lost_agents"]) == 1
+    assert row["hidden_obstacles"] > 0 and row["coverage"] == 1.0
+    assert main([*argv, "--out", str(out), "--no-progress", "--comm", "shared"]) == 0
+    assert _rows(out)[0]["comm"] == "shared"  # the command line wins
+
+
+def test_a_spec_1_policy_is_refused_on_hidden_terrain(suite_file, tmp_path, capsys):
+    old = make_policy_dir(tmp_path / "old", (6, 9), [0.0, 1.0, 1.0, 1.0, 1.0])
+    card = json.loads((old / "card.json").read_text())
+    card["obs_spec_version"] = 1
+    (old / "card.json").write_text(json.dumps(card))
+    argv = ["eval", "--suite", str(suite_file), "--baselines", "none", "--policy", str(old)]
+    argv += ["--maps", "1", "--no-progress"]
+    assert main([*argv, "--out", str(tmp_path / "a")]) == 0  # declared maps: served
+    assert main([*argv, "--out", str(tmp_path / "b"), "--hidden-obstacles", "0.5"]) == 2
+    assert "with hidden obstacles it needs version 2" in capsys.readouterr().err

@@ -25,7 +25,10 @@ def test_builtin_suites_are_seeded_and_shaped(name):
         "matlab-12x12": ((12, 12), 3, 500),
         "rooms-32x32": ((32, 32), 5, 1000),
         "large-64x64": ((64, 64), 8, 2000),
+        "robust-20x20": ((20, 20), 3, 500),
     }[name]
+    if name == "robust-20x20":  # every obstacle hidden
+        assert all(s.hidden_count == int(s.obstacles.sum()) > 0 for s in a)
     assert all(s.shape == shape and s.num_agents == agents and s.max_steps == steps for s in a)
     assert len({s.name for s in a}) == 3
 

@@ -17,8 +17,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from uavfleet.baselines import expand_baseline_names
+from uavfleet.evaluate.conditions import add_terrain_arguments, terrain_kwargs
+from uavfleet.evaluate.robustness import (
+    conditions_of,
+    robustness_conditions,
+    robustness_md,
+    robustness_plots,
+)
 from uavfleet.evaluate.runner import EvalError, EvalOptions, MethodSpec, evaluate, with_loss
-from uavfleet.evaluate.suites import BUILTIN_SUITES, resolve_suite
+from uavfleet.evaluate.suites import BUILTIN_SUITES, SUITE_CONDITIONS, resolve_suite
 
 if TYPE_CHECKING:
     from uavfleet.evaluate.table import Summary
@@ -75,6 +82,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="Q",
         help="probability of misreading a cell's explored state",
     )
+    add_terrain_arguments(parser)
+    parser.add_argument(
+        "--robustness",
+        action="store_true",
+        help="run each condition alone and all together (hidden obstacles, a lost UAV, lossy "
+        "late maps) plus a sweep of each; writes the robustness table and robustness_*.png",
+    )
     parser.add_argument(
         "--sweep",
         action="store_true",
@@ -126,7 +140,10 @@ def _losses(text: str) -> list[float]:
     return values
 
 
-def _options(args: argparse.Namespace) -> EvalOptions:
+def _options(args: argparse.Namespace, suite: dict[str, Any]) -> EvalOptions:
+    if args.comm is None and not (args.comm_loss or args.comm_delay) and "comm" in suite:
+        # the suite's own map sharing, unless the command names one
+        args = argparse.Namespace(**{**vars(args), **{k: suite[k] for k in _SUITE_COMM}})
     comm = args.comm or ("per-agent" if args.comm_loss or args.comm_delay else "shared")
     if comm == "shared" and (args.comm_loss or args.comm_delay):
         raise EvalError("--comm-loss and --comm-delay need --comm per-agent")
@@ -143,11 +160,15 @@ def _options(args: argparse.Namespace) -> EvalOptions:
         seeds=args.seeds,
         base_seed=args.seed,
         chunk_size=args.chunk_size,
+        **terrain_kwargs(args, suite),
     )
     import sim
 
     sim.make_options(**opts.sim_kwargs())  # raises SimConfigError on out-of-range values
     return opts
+
+
+_SUITE_COMM = ("comm", "comm_loss", "comm_delay")
 
 
 def _methods(args: argparse.Namespace) -> list[MethodSpec]:
@@ -164,15 +185,21 @@ def _methods(args: argparse.Namespace) -> list[MethodSpec]:
 
 def card_run(suite: str, maps: int, command: str, summaries: Sequence[Summary]) -> dict[str, Any]:
     """One evaluation run as the card's ``evaluation.runs`` entry: per condition, per method."""
-    by_condition: dict[tuple[str, float, int, float], dict[str, Any]] = {}
+    by_condition: dict[tuple[Any, ...], dict[str, Any]] = {}
     for s in summaries:
         entry = by_condition.setdefault(
-            (s.comm, s.comm_loss, s.comm_delay, s.obs_noise),
+            conditions_of(s),
             {
                 "comm": s.comm,
                 "comm_loss": s.comm_loss,
                 "comm_delay": s.comm_delay,
                 "obs_noise": s.obs_noise,
+                **(
+                    {"hidden_share": s.hidden_share, "sense_radius": s.sense_radius}
+                    if s.hidden_share
+                    else {}
+                ),
+                **({"lose_uavs": s.lose_uavs} if s.lose_uavs else {}),
             },
         )
         entry[s.method] = {
@@ -181,6 +208,7 @@ def card_run(suite: str, maps: int, command: str, summaries: Sequence[Summary]) 
             "full_coverage_rate": round(s.full, 4),
             "makespan_median": s.makespan_median,
             "makespan_ratio_median": None if s.ratio_median is None else round(s.ratio_median, 3),
+            **({"survivor_ratio_median": _rounded(s.survivor_ratio_median)} if s.lose_uavs else {}),
             "overlap_mean": round(s.overlap, 4),
             "return_rate": round(s.returned, 4),
         }
@@ -190,6 +218,10 @@ def card_run(suite: str, maps: int, command: str, summaries: Sequence[Summary]) 
         "command": command,
         "conditions": list(by_condition.values()),
     }
+
+
+def _rounded(value: float | None) -> float | None:
+    return None if value is None else round(value, 3)
 
 
 def record_in_card(
@@ -212,10 +244,16 @@ def run(args: argparse.Namespace) -> int:
     methods = _methods(args)
     if args.record and len(args.policy) != 1:
         raise EvalError("--record writes into one policy's card: give exactly one --policy")
-    base = _options(args)
+    base = _options(args, SUITE_CONDITIONS.get(suite, {}))
     conditions = [base]
+    if args.sweep and args.robustness:
+        raise EvalError("--sweep and --robustness are two studies: run them apart")
     if args.sweep:
         conditions = [with_loss(base, p) for p in _losses(args.sweep_losses)]
+    fleet = min(s.num_agents for s in scenarios)
+    robust = robustness_conditions(base, fleet) if args.robustness else []
+    if robust:
+        conditions = [c.options for c in robust]
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     total = len(methods) * len(scenarios) * base.seeds * len(conditions)
@@ -252,15 +290,15 @@ def run(args: argparse.Namespace) -> int:
     with (out / "results.jsonl").open("w") as f:
         for row in rows:
             f.write(json.dumps(row) + "\n")
-    (out / "table.md").write_text(
-        render_table_md(rows, suite=suite, maps=len(scenarios), seeds=base.seeds, command=command)
+    table = render_table_md(
+        rows, suite=suite, maps=len(scenarios), seeds=base.seeds, command=command
     )
     summaries = summarize(rows)
-    first = [
-        s
-        for s in summaries
-        if (s.comm, s.comm_loss) == (conditions[0].comm, conditions[0].comm_loss)
-    ]
+    if robust:
+        table += "\n" + robustness_md(summaries, robust)
+        robustness_plots(summaries, robust, out, suite)
+    (out / "table.md").write_text(table)
+    first = [s for s in summaries if conditions_of(s) == conditions_of(conditions[0])]
     bar_charts(first, out, suite)
     coverage_maps(scenarios[0], owners, out / "coverage_maps.png")
     if args.sweep:

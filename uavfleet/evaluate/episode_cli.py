@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from uavfleet.baselines import BASELINE_NAMES, make_baseline
+from uavfleet.evaluate.conditions import add_terrain_arguments, terrain_kwargs
 
 log = logging.getLogger(__name__)
 
@@ -34,6 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--comm-loss", type=float, default=0.0, help="delta loss probability")
     parser.add_argument("--comm-delay", type=int, default=0, help="delta delay in steps")
     parser.add_argument("--obs-noise", type=float, default=0.0, help="explored-cell flip prob")
+    add_terrain_arguments(parser)
     parser.add_argument(
         "--no-auto-return", action="store_true", help="the policy must fly home itself"
     )
@@ -45,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
     from sim.render import save_coverage_figure
 
     options: dict[str, Any] = {"comm": args.comm, "obs_noise": args.obs_noise}
+    options.update(terrain_kwargs(args))
     if args.comm == "per-agent":
         options.update(comm_loss=args.comm_loss, comm_delay=args.comm_delay)
     env = sim.make_env(args.env, render_mode="ansi", auto_return=not args.no_auto_return, **options)

@@ -12,6 +12,10 @@ up), far from the small seeds training runs use, so evaluation maps are not trai
   base in the corridor, 1000 steps.
 * ``large-64x64``: 50 random 64x64 maps, 10 % obstacles, 8 UAVs leaving from one base,
   2000 steps.
+* ``robust-20x20``: 100 random 20x20 maps like ``paper-20x20`` (seeds of their own) with every
+  obstacle hidden, flown under the suite's conditions (:data:`SUITE_CONDITIONS`): sense radius 1,
+  one UAV lost, per-agent maps with 10 % delta loss and 2 steps of delay. The conditions the
+  decentralized method exists for.
 """
 
 from __future__ import annotations
@@ -41,6 +45,18 @@ SUITE_SEEDS = {
     "matlab-12x12": 21_000,
     "rooms-32x32": 22_000,
     "large-64x64": 23_000,
+    "robust-20x20": 24_000,
+}
+
+#: Simulator conditions a built-in suite is flown under unless the command line says otherwise.
+SUITE_CONDITIONS: dict[str, dict[str, object]] = {
+    "robust-20x20": {
+        "sense_radius": 1,
+        "lose_uavs": 1,
+        "comm": "per-agent",
+        "comm_loss": 0.1,
+        "comm_delay": 2,
+    },
 }
 
 
@@ -158,12 +174,19 @@ def _large(i: int) -> Scenario:
     )
 
 
+def _robust(i: int) -> Scenario:
+    rng = np.random.default_rng(SUITE_SEEDS["robust-20x20"] + i)
+    scn = generate_scenario(rng, 20, 20, 0.1, 3, max_steps=500, name=f"robust-20x20-{i:03d}")
+    return scn.with_hidden(1.0, rng)  # every obstacle: the draw is fixed, nothing is left
+
+
 #: name -> (number of maps, map i maker)
 BUILTIN_SUITES: dict[str, tuple[int, Callable[[int], Scenario]]] = {
     "paper-20x20": (100, _paper),
     "matlab-12x12": (101, _matlab),
     "rooms-32x32": (50, _rooms),
     "large-64x64": (50, _large),
+    "robust-20x20": (100, _robust),
 }
 
 

@@ -19,6 +19,9 @@ class Summary:
     comm_loss: float
     comm_delay: int
     obs_noise: float
+    hidden_share: float
+    sense_radius: int
+    lose_uavs: int
     episodes: int
     coverage: float
     """Mean coverage, 0..1."""
@@ -29,6 +32,8 @@ class Summary:
     ratio_median: float | None
     """Median makespan / lower bound over fully covered episodes."""
     ratio_mean: float | None
+    survivor_ratio_median: float | None
+    """Median makespan / the survivors' lower bound (= ratio_median when nobody is lost)."""
     full: float
     """Share of episodes fully covered."""
     returned: float
@@ -45,13 +50,26 @@ def _stat(values: Sequence[float], fn: Any) -> float | None:
     return float(fn(values)) if values else None
 
 
-def conditions(row: dict[str, Any]) -> tuple[str, float, int, float]:
-    return (row["comm"], float(row["comm_loss"]), int(row["comm_delay"]), float(row["obs_noise"]))
+Conditions = tuple[str, float, int, float, float, int, int]
+
+
+def conditions(row: dict[str, Any]) -> Conditions:
+    """comm, loss, delay, obs noise, hidden share, sense radius, UAVs lost (rows written before
+    the last three existed read as declared terrain, radius 1, nobody lost)."""
+    return (
+        row["comm"],
+        float(row["comm_loss"]),
+        int(row["comm_delay"]),
+        float(row["obs_noise"]),
+        float(row.get("hidden_share", 0.0)),
+        int(row.get("sense_radius", 1)),
+        int(row.get("lose_uavs", 0)),
+    )
 
 
 def summarize(rows: Iterable[dict[str, Any]]) -> list[Summary]:
     """One :class:`Summary` per (method, conditions), in first-seen order."""
-    groups: dict[tuple[str, tuple[str, float, int, float]], list[dict[str, Any]]] = {}
+    groups: dict[tuple[str, Conditions], list[dict[str, Any]]] = {}
     for row in rows:
         groups.setdefault((row["method"], conditions(row)), []).append(row)
     out = []
@@ -59,6 +77,11 @@ def summarize(rows: Iterable[dict[str, Any]]) -> list[Summary]:
         done = [r for r in items if r["makespan"] is not None]
         spans = [float(r["makespan"]) for r in done]
         ratios = [float(r["makespan_ratio"]) for r in done if r["makespan_ratio"] is not None]
+        survivor = [
+            float(r.get("survivor_ratio") or r["makespan_ratio"])
+            for r in done
+            if r["makespan_ratio"] is not None
+        ]
         wrapped = [r for r in items if r.get("fallback_decisions") is not None]
         decisions = sum(int(r["decisions"] or 0) for r in wrapped)
         out.append(
@@ -68,6 +91,9 @@ def summarize(rows: Iterable[dict[str, Any]]) -> list[Summary]:
                 comm_loss=cond[1],
                 comm_delay=cond[2],
                 obs_noise=cond[3],
+                hidden_share=cond[4],
+                sense_radius=cond[5],
+                lose_uavs=cond[6],
                 episodes=len(items),
                 coverage=float(np.mean([r["coverage"] for r in items])),
                 overlap=float(np.mean([r["overlap"] for r in items])),
@@ -75,6 +101,7 @@ def summarize(rows: Iterable[dict[str, Any]]) -> list[Summary]:
                 makespan_mean=_stat(spans, np.mean),
                 ratio_median=_stat(ratios, np.median),
                 ratio_mean=_stat(ratios, np.mean),
+                survivor_ratio_median=_stat(survivor, np.median),
                 full=len(done) / len(items),
                 returned=float(np.mean([bool(r["all_returned"]) for r in items])),
                 illegal_mean=float(np.mean([r["illegal_moves"] for r in items])),
@@ -101,12 +128,17 @@ def conditions_text(s: Summary) -> str:
     if s.comm == "per-agent":
         parts.append(f"loss {s.comm_loss:g}, delay {s.comm_delay}")
     parts.append(f"obs noise {s.obs_noise:g}")
+    if s.hidden_share > 0:
+        parts.append(f"{s.hidden_share:.0%} of obstacles hidden, sense radius {s.sense_radius}")
+    if s.lose_uavs:
+        parts.append(f"{s.lose_uavs} UAV(s) lost")
     return ", ".join(parts)
 
 
 def markdown_table(summaries: Sequence[Summary]) -> str:
     """Table 1 rows for summaries that share their conditions."""
     with_fb = any(s.fallback_share is not None for s in summaries)
+    with_loss = any(s.lose_uavs for s in summaries)
     head = [
         "Method",
         "Coverage %",
@@ -115,6 +147,7 @@ def markdown_table(summaries: Sequence[Summary]) -> str:
         "Makespan mean",
         "Makespan/LB median",
         "Makespan/LB mean",
+        *(["Makespan/survivor LB median"] if with_loss else []),
         "Fully covered %",
         "Return success %",
         "Illegal moves",
@@ -131,6 +164,7 @@ def markdown_table(summaries: Sequence[Summary]) -> str:
             _num(s.makespan_mean, "{:.1f}"),
             _num(s.ratio_median, "{:.3f}"),
             _num(s.ratio_mean, "{:.3f}"),
+            *([_num(s.survivor_ratio_median, "{:.3f}")] if with_loss else []),
             f"{100 * s.full:.0f}",
             f"{100 * s.returned:.0f}",
             f"{s.illegal_mean:.1f}",
@@ -171,8 +205,10 @@ def render_table_md(
         "Coverage and overlap are means over all episodes. Makespan (steps until every free "
         "cell is covered) and makespan / lower bound (LB = ceil((F - N) / N) for F free cells "
         "and N UAVs) are over the fully covered episodes only; the share of those is "
-        "'Fully covered %'. Return success: every UAV back at the base within the budget. "
-        "Illegal moves: mean per episode, the simulator's own RTL included.",
+        "'Fully covered %'. Return success: every surviving UAV back at the base within the "
+        "budget. Illegal moves: mean per episode, the simulator's own RTL included. With lost "
+        "UAVs, the survivor LB is the least makespan given the loss steps (each UAV adds at "
+        "most one new cell a step, a lost one only before its loss).",
         "",
     ]
     return "\n".join(out)
