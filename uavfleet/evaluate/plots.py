@@ -102,6 +102,28 @@ def coverage_maps(
     return path
 
 
+def line_plot(
+    path: Path,
+    series: Mapping[str, tuple[Sequence[float], Sequence[float]]],
+    xlabel: str,
+    ylabel: str,
+    title: str,
+) -> Path:
+    """One line per method (``series``: method -> (xs, ys)), markers on the points."""
+    fig = _figure(5.0, 3.6)
+    ax = fig.add_subplot()
+    for method, (xs, ys) in series.items():
+        ax.plot(xs, ys, marker="o", label=method)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
 def sweep_plots(summaries: Sequence[Summary], out_dir: Path, title: str) -> list[Path]:
     """Coverage and median makespan / lower bound against the comm loss rate, per method."""
     methods: dict[str, list[Summary]] = {}
@@ -112,20 +134,19 @@ def sweep_plots(summaries: Sequence[Summary], out_dir: Path, title: str) -> list
         ("sweep_coverage", "coverage", "Coverage %", 100.0),
         ("sweep_makespan", "ratio_median", "Makespan / lower bound, median", 1.0),
     ):
-        fig = _figure(5.0, 3.6)
-        ax = fig.add_subplot()
+        series = {}
         for method, items in methods.items():
             items = sorted(items, key=lambda s: s.comm_loss)
             xs = [s.comm_loss for s in items]
             ys = [np.nan if getattr(s, attr) is None else getattr(s, attr) * scale for s in items]
-            ax.plot(xs, ys, marker="o", label=method)
-        ax.set_xlabel("map-sharing loss rate")
-        ax.set_ylabel(label)
-        ax.set_title(f"{title}: {label} vs loss", fontsize=9)
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        path = out_dir / f"{stem}.png"
-        fig.savefig(path)
-        paths.append(path)
+            series[method] = (xs, ys)
+        paths.append(
+            line_plot(
+                out_dir / f"{stem}.png",
+                series,
+                "map-sharing loss rate",
+                label,
+                f"{title}: {label} vs loss",
+            )
+        )
     return paths

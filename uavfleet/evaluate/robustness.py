@@ -161,7 +161,7 @@ def robustness_plots(
     summaries: list[Summary], conditions: list[Condition], out_dir: Path, title: str
 ) -> list[Path]:
     """``robustness_<factor>.png``: median makespan / LB per method against each factor."""
-    from uavfleet.evaluate.plots import _figure
+    from uavfleet.evaluate.plots import line_plot
 
     cells = _lookup(summaries, conditions)
     methods = list(dict.fromkeys(s.method for s in summaries))
@@ -169,21 +169,21 @@ def robustness_plots(
     for factor, (levels, label) in FACTORS.items():
         at = {0.0: conditions[0].label}
         at.update({float(c.level): c.label for c in conditions if c.factor == factor})
-        fig = _figure(5.0, 3.6)
-        ax = fig.add_subplot()
+        series = {}
         for method in methods:
             ys = []
             for level in levels:
                 s = cells.get((method, at.get(float(level), "")))
                 ys.append(np.nan if s is None or s.ratio_median is None else s.ratio_median)
-            ax.plot(levels, ys, marker="o", label=method)
-        ax.set_xlabel(label)
-        ax.set_ylabel("Makespan / lower bound, median")
-        ax.set_title(f"{title}: makespan / LB vs {factor}", fontsize=9)
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
+            series[method] = (list(levels), ys)
         path = out_dir / f"robustness_{factor}.png"
-        fig.savefig(path)
-        paths.append(path)
+        paths.append(
+            line_plot(
+                path,
+                series,
+                label,
+                "Makespan / lower bound, median",
+                f"{title}: makespan / LB vs {factor}",
+            )
+        )
     return paths
