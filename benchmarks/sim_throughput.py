@@ -4,10 +4,10 @@ reward term on, full observations).
 
     .venv/bin/python benchmarks/sim_throughput.py [--spec random:20x20:0.1:3] [--seconds 4]
 
-The "every factor" rows run the same batch with unknown terrain and a lost UAV on top: every
-obstacle hidden (sensed at radius 1), one UAV lost per episode, per-agent maps with 10 % delta
-loss and 2 steps of delay (the ``robust-20x20`` conditions), beside the same batch without them,
-so the cost of sensing can be read off.
+The first rows show what unknown terrain costs the batched env (B = 256, uint8, reused buffer):
+the plain batch; every obstacle hidden and sensed at radius 1 with one UAV lost per episode
+(shared map); per-agent maps with 10 % delta loss and 2 steps of delay alone; and both together
+(the ``robust-20x20`` conditions), each twice to show the noise of a shared machine.
 
 "uint8" rows use ``obs_dtype="uint8"``: the same observations in the builder's lossless
 fixed-point encoding (value * 12), a quarter of the bytes.
@@ -51,14 +51,14 @@ def bench_parallel(spec: str, seconds: float, seed: int) -> tuple[float, float, 
     return steps / wall, steps / cpu, len(agents)
 
 
-#: The robust-20x20 conditions, as make_vector_env options.
-EVERY_FACTOR = {
-    "hidden_obstacles": 1.0,
-    "sense_radius": 1,
-    "lose_uavs": 1,
-    "comm": "per-agent",
-    "comm_loss": 0.1,
-    "comm_delay": 2,
+TERRAIN = {"hidden_obstacles": 1.0, "sense_radius": 1, "lose_uavs": 1}
+LOSSY_MAPS = {"comm": "per-agent", "comm_loss": 0.1, "comm_delay": 2}
+#: label -> make_vector_env options; the last is the robust-20x20 conditions
+FACTOR_ROWS: dict[str, dict[str, object]] = {
+    "": {},
+    ", hidden+sensing+lost": TERRAIN,
+    ", lossy per-agent maps": LOSSY_MAPS,
+    ", all (robust-20x20)": {**TERRAIN, **LOSSY_MAPS},
 }
 
 
@@ -132,12 +132,12 @@ def main() -> None:
         f"spec {args.spec}; python {platform.python_version()}, numpy {np.__version__}, "
         f"{os.cpu_count()} cpus, load average {load:.1f} at start"
     )
-    print(f"{'env':<34}{'env-steps/s':>14}{'agent-steps/s':>16}{'env-steps/cpu-s':>18}")
+    print(f"{'env':<52}{'env-steps/s':>14}{'agent-steps/s':>16}{'env-steps/cpu-s':>18}")
 
     def row(label: str, rate: float, per_cpu: float, n: int) -> None:
-        print(f"{label:<34}{rate:>14,.0f}{rate * n:>16,.0f}{per_cpu:>18,.0f}", flush=True)
+        print(f"{label:<52}{rate:>14,.0f}{rate * n:>16,.0f}{per_cpu:>18,.0f}", flush=True)
 
-    for label, options in (("", {}), (", every factor", EVERY_FACTOR)):
+    for label, options in FACTOR_ROWS.items():
         for _ in range(2):  # twice, to see the noise of a shared machine
             rate = bench_vector(args.spec, 256, args.seconds, args.seed, True, "uint8", **options)
             row(f"vector B=256 uint8 (reused){label}", *rate)

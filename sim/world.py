@@ -217,6 +217,8 @@ class World:
         self._queue_count = np.zeros((B, max(k, 1), N, N), dtype=np.uint16)
         self._noise_rngs: list[np.random.Generator | None] = [None] * B
         self._no_comm = np.zeros((B, N, N), dtype=bool)
+        self._loss_draws = np.zeros((B, N, N), dtype=np.float64)
+        self._lost = np.zeros((B, N, N), dtype=bool)
         self._outcome = StepOutcome(
             rewards=np.zeros((B, N), dtype=np.float32),
             terminated=np.zeros(B, dtype=bool),
@@ -480,7 +482,11 @@ class World:
             raise ValueError("message loss needs the per-environment generators")
         lost = self._no_comm
         if comm.loss > 0.0:
-            lost = np.stack([rng.random((N, N)) < comm.loss for rng in rngs])  # type: ignore[union-attr]
+            # each env's generator fills its own rows in place (the same numbers as
+            # rng.random((N, N))), then one comparison for the batch: a third of the cost
+            for row, rng in zip(self._loss_draws, rngs, strict=True):  # type: ignore[arg-type]
+                rng.random(out=row)
+            lost = np.less(self._loss_draws, comm.loss, out=self._lost)
         keep = self._no_comm
         if comm.snapshot_every > 0:
             snap = ((self.t + 1) % comm.snapshot_every) == 0
