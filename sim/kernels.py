@@ -179,6 +179,25 @@ def _recount_reach(b, m, known, reach, explored, left, base, w, queue, seen, sta
 
 
 @njit(cache=True, nogil=True)
+def load_reach(b, known, reach, explored, left, base, w):  # type: ignore[no-untyped-def]
+    """At load, when every copy knows the same: copy 0's reachable set by BFS from the base
+    (:func:`uavfleet.core.sensing.reachable`, compiled), given to every copy, and each copy's
+    ``left`` = its reachable unexplored cells."""
+    hw = known.shape[2]
+    for c in range(hw):
+        reach[b, 0, c] = not known[b, 0, c]
+    queue = np.empty(hw, dtype=np.int64)
+    seen = np.zeros(hw, dtype=np.int64)
+    _recount_reach(b, 0, known, reach, explored, left, base, w, queue, seen, 1)
+    count = 0
+    for c in range(hw):
+        count += reach[b, 0, c] and not explored[b, 0, c]
+    for m in range(reach.shape[1]):
+        reach[b, m] = reach[b, 0]
+        left[b, m] = count
+
+
+@njit(cache=True, nogil=True)
 def learn_obstacle(b, m, x, known, reach, explored, left, base, w, queue, seen, stamp):  # type: ignore[no-untyped-def]
     """Copy ``m`` learns that cell ``x`` is an obstacle (OR into its known layer); its reachable
     set and ``left`` count follow. Returns the next free BFS stamp."""

@@ -49,7 +49,7 @@ from uavfleet.core.observation import (
     fill_observations,
 )
 from uavfleet.core.scenario import Scenario
-from uavfleet.core.sensing import DEFAULT_SENSE_RADIUS, check_radius, reachable, sense
+from uavfleet.core.sensing import DEFAULT_SENSE_RADIUS, check_radius
 
 EXPLORING, RETURNING, DONE = int(Phase.EXPLORING), int(Phase.RETURNING), int(Phase.DONE)
 
@@ -218,6 +218,8 @@ class World:
         self._noise_rngs: list[np.random.Generator | None] = [None] * B
         self._no_comm = np.zeros((B, N, N), dtype=bool)
         self._loss_draws = np.zeros((B, N, N), dtype=np.float64)
+        self._load_queue = np.zeros(HW, dtype=np.int64)  # BFS scratch of load's sensing
+        self._load_seen = np.zeros(HW, dtype=np.int64)
         self._lost = np.zeros((B, N, N), dtype=bool)
         self._outcome = StepOutcome(
             rewards=np.zeros((B, N), dtype=np.float32),
@@ -322,17 +324,22 @@ class World:
         """What every map copy knows at take-off: the declared obstacles, and what each UAV
         senses at its start cell (the fleet shares its pre-flight map, start cells included);
         then the cells each copy can still reach and has left to cover."""
-        declared = scn.declared_obstacles
-        self.declared[b] = declared.reshape(-1)
+        self.declared[b] = scn.declared_obstacles.reshape(-1)
         self.sensing[b] = scn.hidden_count > 0
-        known = declared.copy()
+        self.known[b] = self.declared[b]
+        self.reach[b] = False  # load_reach fills it below
         if self.sensing[b]:
-            for cell in starts:
-                sense(known, scn.obstacles, divmod(int(cell), self.W), self.options.sense_radius)
-        reach = reachable(known, scn.base).reshape(-1)
-        self.known[b] = known.reshape(-1)
-        self.reach[b] = reach
-        self.left[b] = int(reach.sum()) - self.N
+            truth = self.obstacles.reshape(self.B, -1)
+            for cell in starts:  # core.sensing.sense, compiled; nothing reachable yet
+                kernels.sense_into(
+                    b, 0, int(cell), truth, self.options.sense_radius, self.known, self.reach,
+                    self.explored, self.left, self.base_flat[b], self.W, self._load_queue,
+                    self._load_seen, 1,
+                )  # fmt: skip
+            self.known[b] = self.known[b, 0]
+        kernels.load_reach(
+            b, self.known, self.reach, self.explored, self.left, self.base_flat[b], self.W
+        )
         self.gt_left[b] = self.free_count[b] - self.N
 
     # ------------------------------------------------------------------ queries

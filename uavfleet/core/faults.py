@@ -42,7 +42,7 @@ def draw_losses(
     steps = np.full(num_agents, -1, dtype=np.int64)
     if lose:
         lo, hi = loss_window(lower_bound)
-        who = rng.choice(num_agents, size=lose, replace=False)
+        who = rng.permutation(num_agents)[:lose]
         steps[who] = rng.integers(lo, hi + 1, size=lose)
     return steps
 
@@ -51,18 +51,20 @@ def survivor_lower_bound(free_cells: int, loss_steps: npt.ArrayLike) -> int:
     """The smallest makespan T with ``(N - K) * T + sum(min(T, t_k)) >= F - N``: each UAV adds at
     most one new cell a step, a lost one only before its loss step ``t_k``, and the N start cells
     are covered at step 0. Equal to the usual ``ceil((F - N) / N)`` when nobody is lost."""
-    steps = np.asarray(loss_steps, dtype=np.int64)
+    steps = [int(t) for t in np.asarray(loss_steps).reshape(-1)]
     n = len(steps)
     need = free_cells - n
     if need <= 0:
         return 0
-    survivors = int((steps < 0).sum())
-    lost = np.sort(steps[steps >= 0])
+    lost = [t for t in steps if t >= 0]
+    survivors = n - len(lost)
+    if not lost:
+        return -(-need // n)  # ceil((F - N) / N), the usual bound
     # Covered by T: survivors * T + sum over lost of min(T, t_k), increasing in T: bisect.
     lo, hi = 0, need  # T = need always suffices with one survivor
     while lo < hi:
         t = (lo + hi) // 2
-        if survivors * t + int(np.minimum(lost, t).sum()) >= need:
+        if survivors * t + sum(min(t, k) for k in lost) >= need:
             hi = t
         else:
             lo = t + 1

@@ -123,7 +123,7 @@ class Scenario:
 
     def with_hidden(self, share: float, rng: np.random.Generator) -> Scenario:
         """This scenario with ``round(share * K)`` of its K area obstacles hidden (drawn from
-        ``rng``; padding stays declared). ``share = 0`` returns it unchanged, drawing nothing."""
+        ``rng``; padding stays declared). Hiding none or all of them draws nothing."""
         if not 0.0 <= share <= 1.0:
             raise ScenarioError(f"the hidden share of obstacles must be in [0, 1], got {share}")
         if share == 0.0:
@@ -134,7 +134,9 @@ class Scenario:
         candidates = np.flatnonzero(self.declared_obstacles & inside)
         count = round(share * len(candidates))
         declared = self.declared_obstacles.copy()
-        declared.reshape(-1)[rng.choice(candidates, size=count, replace=False)] = False
+        # hiding every candidate needs no draw
+        hide = candidates if count == len(candidates) else rng.choice(candidates, count, False)
+        declared.reshape(-1)[hide] = False
         return Scenario._valid_by_construction(
             self.name, self.obstacles, self.starts, self.base, self.max_steps, declared, self.area
         )
