@@ -8,6 +8,7 @@ import pytest
 
 from tests.evaluate.conftest import make_policy_dir, tiny_scenarios
 from uavfleet.cli import main
+from uavfleet.core.card import update_card
 from uavfleet.evaluate.runner import EvalOptions, MethodSpec, evaluate
 
 ROW_FIELDS = {
@@ -210,9 +211,7 @@ def test_the_robust_suite_flies_its_own_conditions(tmp_path):
 
 def test_a_spec_1_policy_is_refused_on_hidden_terrain(suite_file, tmp_path, capsys):
     old = make_policy_dir(tmp_path / "old", (6, 9), [0.0, 1.0, 1.0, 1.0, 1.0])
-    card = json.loads((old / "card.json").read_text())
-    card["obs_spec_version"] = 1
-    (old / "card.json").write_text(json.dumps(card))
+    update_card(old, obs_spec_version=1)
     argv = ["eval", "--suite", str(suite_file), "--baselines", "none", "--policy", str(old)]
     argv += ["--maps", "1", "--no-progress"]
     assert main([*argv, "--out", str(tmp_path / "a")]) == 0  # declared maps: served
