@@ -16,13 +16,13 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from uavfleet.core.atomic import atomic_write_text
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.grid import ACTION_NAMES
 from uavfleet.core.observation import spec_refusal
@@ -113,17 +113,11 @@ class PolicyCard:
         return cls(**values)
 
     def write(self, directory: str | Path) -> Path:
-        """Write the sealed card atomically (temp file, fsync, rename); returns its path."""
+        """Write the sealed card atomically (``uavfleet.core.atomic``); returns its path."""
         data = self.to_dict()
         data[DIGEST_FIELD] = card_digest(data)
-        path = Path(directory) / CARD_NAME
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(json.dumps(data, indent=2, allow_nan=False) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-        return path
+        text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+        return atomic_write_text(Path(directory) / CARD_NAME, text)
 
 
 def _text(value: Any) -> str:

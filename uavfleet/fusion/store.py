@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import hashlib
 import hmac
-import os
 import struct
 from pathlib import Path
 
+from uavfleet.core.atomic import atomic_write_bytes
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.fusion import FusionMap
 
@@ -106,13 +106,8 @@ class MapStore:
             ) from None
 
     def save(self, fmap: FusionMap) -> None:
-        """Write atomically: temp file, fsync, rename (a crash leaves the old or the new file)."""
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            fh.write(frame(fmap.encode(), self.mission, self._key))
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, self.path)
+        """Write atomically (a crash leaves the old or the new file)."""
+        atomic_write_bytes(self.path, frame(fmap.encode(), self.mission, self._key))
 
 
 __all__ = ["MapStore", "StoreError", "frame", "unframe"]

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import importlib
 import io
-import os
 import pickle
 from enum import Enum
 from pathlib import Path
@@ -29,6 +28,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from uavfleet.core.atomic import atomic_write_bytes
 from uavfleet.core.errors import UavfleetError
 
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -54,12 +54,7 @@ def save_checkpoint_file(path: str | Path, state: dict[str, Any]) -> None:
     path = Path(path)
     buf = io.BytesIO()
     torch.save({**state, "version": CHECKPOINT_VERSION}, buf)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(buf.getbuffer())
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    atomic_write_bytes(path, buf.getvalue())
 
 
 def load_checkpoint_file(path: str | Path) -> dict[str, Any]:
