@@ -13,22 +13,84 @@ import json
 import logging
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 from uavfleet import __version__
 from uavfleet.core.errors import UavfleetError
 
-#: command -> (module, one-line help)
-COMMANDS: dict[str, tuple[str, str]] = {
-    "train": ("uavfleet.train.cli", "train a coverage policy with multi-agent PPO"),
-    "export": ("uavfleet.train.export_cli", "export a checkpoint to TorchScript with a model card"),
-    "eval": ("uavfleet.evaluate.cli", "evaluate policies and baselines on a scenario suite"),
-    "sim": ("uavfleet.evaluate.episode_cli", "run one simulated episode with a baseline, rendered"),
-    "fly": ("uavfleet.onboard.cli", "fly one vehicle with a policy (the onboard agent)"),
-    "mesh": ("uavfleet.fusion.cli", "the map-sharing daemon, and mesh status"),
-    "mock-vehicle": ("sim.mock_vehicle_cli", "run one or more mock ArduCopter MAVLink vehicles"),
-    "demo": ("uavfleet.onboard.demo", "fly a fleet of mock vehicles over an area, end to end"),
+#: command -> (module, one-line help, one example). Every example runs as written from the
+#: repository root (tests/test_cli_docs.py runs or parses each one).
+COMMANDS: dict[str, tuple[str, str, str]] = {
+    "train": (
+        "uavfleet.train.cli",
+        "train a coverage policy with multi-agent PPO",
+        "uavfleet train --preset fast --env random:20x20:0.1:3 --out runs/mine",
+    ),
+    "export": (
+        "uavfleet.train.export_cli",
+        "export a checkpoint to TorchScript with a model card",
+        "uavfleet export runs/mine --out policies/mine",
+    ),
+    "eval": (
+        "uavfleet.evaluate.cli",
+        "evaluate policies and baselines on a scenario suite",
+        "uavfleet eval --suite paper-20x20 --maps 5 --baselines greedy,partition --out eval-out",
+    ),
+    "sim": (
+        "uavfleet.evaluate.episode_cli",
+        "run one simulated episode with a baseline, rendered",
+        "uavfleet sim --env random:20x20:0.1:3 --policy greedy --seed 1",
+    ),
+    "fly": (
+        "uavfleet.onboard.cli",
+        "fly one vehicle with a policy (the onboard agent)",
+        "uavfleet fly --vehicle udpin:127.0.0.1:14550 --id 0 --uavs 1 --mission field1 "
+        "--area examples/areas/demo-field.json --policy policies/paper-20x20",
+    ),
+    "mesh": (
+        "uavfleet.fusion.cli",
+        "the map-sharing daemon, and mesh status",
+        "uavfleet mesh status --mission field1 --connect tcp/127.0.0.1:7447",
+    ),
+    "mock-vehicle": (
+        "sim.mock_vehicle_cli",
+        "run one or more mock ArduCopter MAVLink vehicles",
+        "uavfleet mock-vehicle --out udpout:127.0.0.1:14550 --home -35.3632,149.1652,584",
+    ),
+    "demo": (
+        "uavfleet.onboard.demo",
+        "fly a fleet of mock vehicles over an area, end to end",
+        "uavfleet demo --uavs 3 --out out/demo",
+    ),
 }
+
+#: Exit status of an unexpected exception (a bug): apart from 1 (a mission that ran and
+#: failed) and 2 (a usage or input error). 70 is EX_SOFTWARE of sysexits.h.
+EXIT_INTERNAL = 70
+
+LOG_LEVELS = ("debug", "info", "warning", "error", "critical")
+
+log = logging.getLogger("uavfleet")
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors on one line (the full usage is one ``--help`` away), exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the description and epilog as written and shows every option's default."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        shown = default is not None and default is not False and default != []
+        positional = not action.option_strings and action.nargs not in ("?", "*")
+        if "default" in text or not shown or default is argparse.SUPPRESS or positional:
+            return text
+        return f"{text} (default: %(default)s)"
 
 
 class _JsonFormatter(logging.Formatter):
@@ -55,44 +117,83 @@ def configure_logging(level: str, json_lines: bool) -> None:
     root.setLevel(level.upper())
 
 
+def _logging_options(parser: Any, *, after_command: bool) -> None:
+    # After the command, SUPPRESS leaves out what was not given, so the values given before
+    # the command (or the defaults) stay.
+    unset = {"default": argparse.SUPPRESS} if after_command else {}
+    parser.add_argument(
+        "--log-level",
+        type=str.lower,
+        choices=LOG_LEVELS,
+        help="what to log (default: warning)",
+        **({"default": "warning"} | unset),
+    )
+    parser.add_argument("--log-json", action="store_true", help="log as JSON lines", **unset)
+
+
 def _top_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="uavfleet",
         description="Decentralized cooperative area coverage for UAV fleets.",
-        epilog="Run 'uavfleet COMMAND --help' for a command's options.",
+        epilog="Run 'uavfleet COMMAND --help' for a command's options and an example.",
+        formatter_class=_HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"uavfleet {__version__}")
-    parser.add_argument("--log-level", default="warning", help="debug, info, warning or error")
-    parser.add_argument("--log-json", action="store_true", help="log as JSON lines")
+    _logging_options(parser, after_command=False)
     parser.add_argument(
         "command",
         choices=sorted(COMMANDS),
         metavar="COMMAND",
-        help="; ".join(f"{name}: {text}" for name, (_, text) in COMMANDS.items()),
+        help="; ".join(f"{name}: {text}" for name, (_, text, _) in COMMANDS.items()),
     )
     return parser
 
 
+def command_parser(command: str) -> tuple[argparse.ArgumentParser, Any]:
+    """The parser of one command (its options, the logging options, defaults and an example)
+    and its module."""
+    module_name, help_text, example = COMMANDS[command]
+    module = importlib.import_module(module_name)
+    parser = _Parser(prog=f"uavfleet {command}", description=help_text)
+    module.add_arguments(parser)
+    _logging_options(parser.add_argument_group("logging"), after_command=True)
+    parser.formatter_class = _HelpFormatter
+    parser.epilog = f"example:\n  {example}" + (f"\n\n{parser.epilog}" if parser.epilog else "")
+    return parser, module
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; returns its exit status: 0 done, 1 a mission that ran and failed,
+    2 a usage or input error, 130 interrupted, :data:`EXIT_INTERNAL` a bug."""
     argv = list(sys.argv[1:] if argv is None else argv)
     top = _top_parser()
     # Global options come before the command; everything after it belongs to the command.
     split = next((i for i, a in enumerate(argv) if a in COMMANDS), len(argv))
     top_args = top.parse_args([*argv[:split], *argv[split : split + 1]])
-    configure_logging(top_args.log_level, top_args.log_json)
-    module_name, help_text = COMMANDS[top_args.command]
-    module = importlib.import_module(module_name)
-    parser = argparse.ArgumentParser(prog=f"uavfleet {top_args.command}", description=help_text)
-    module.add_arguments(parser)
-    args = parser.parse_args(argv[split + 1 :])
     try:
+        parser, module = command_parser(top_args.command)
+        args = parser.parse_args(argv[split + 1 :], namespace=top_args)
+        configure_logging(args.log_level, args.log_json)
         return int(module.run(args) or 0)
     except UavfleetError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(f"error: {exc}", 2)
+    except OSError as exc:  # a file or folder the user named: unreadable, missing, in the way
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _fail(f"error: {where}{exc.strerror or exc}", 2)
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+        return _fail("interrupted", 130)
+    except Exception as exc:
+        log.debug("internal error", exc_info=True)
+        return _fail(
+            f"internal error (a bug in uavfleet, please report it): {type(exc).__name__}: "
+            f"{exc}; rerun with --log-level debug for the traceback",
+            EXIT_INTERNAL,
+        )
+
+
+def _fail(line: str, status: int) -> int:
+    print(" ".join(line.split()), file=sys.stderr)  # one line, whatever the message held
+    return status
 
 
 if __name__ == "__main__":

@@ -44,7 +44,7 @@ def make_baseline(name: str) -> Policy:
     if name == "partition-static":
         return PartitionPlanner(replan=False)
     raise UnknownBaselineError(
-        f"unknown baseline {name!r}; choose from {', '.join(BASELINE_NAMES)} or 'all'"
+        f"unknown baseline {name!r}; choose from {', '.join(BASELINE_NAMES)}"
     )
 
 
@@ -60,8 +60,11 @@ def expand_baseline_names(names: str | Iterable[str]) -> list[str]:
                 continue
             expanded = list(BASELINE_NAMES) if name == "all" else [name]
             for item in expanded:
-                if item not in BASELINE_NAMES:
-                    make_baseline(item)  # raises UnknownBaselineError with the choices
+                if item not in BASELINE_NAMES:  # a list takes 'all' too, one baseline does not
+                    raise UnknownBaselineError(
+                        f"unknown baseline {item!r}; choose from {', '.join(BASELINE_NAMES)} "
+                        "or 'all'"
+                    )
                 if item not in out:
                     out.append(item)
     return out

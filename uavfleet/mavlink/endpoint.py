@@ -66,7 +66,8 @@ class Endpoint:
     def _parse_network(cls, raw: str, kind: EndpointKind, rest: str) -> Endpoint:
         host, sep, port_text = rest.rpartition(":")
         if not sep:
-            raise EndpointError(f"MAVLink endpoint {raw!r} needs HOST:PORT after '{kind}:'")
+            typed = raw.partition(":")[0]  # 'udp', not the 'udpin' it stands for
+            raise EndpointError(f"MAVLink endpoint {raw!r} needs HOST:PORT after '{typed}:'")
         host = host.strip("[]")
         if not host:
             if kind in ("udpout", "tcp"):

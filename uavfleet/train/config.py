@@ -375,9 +375,15 @@ def _hints() -> dict[str, Any]:
     return get_type_hints(TrainConfig)
 
 
+def _hint_text(hint: Any) -> str:
+    """``float``, ``tuple[str, ...]``, ``int | None``: a type as its annotation reads, not
+    ``<class 'float'>``."""
+    return hint.__name__ if isinstance(hint, type) else str(hint).replace("typing.", "")
+
+
 def _coerce(key: str, value: Any) -> Any:
     """Check and convert one value (from TOML or JSON) to the field's type."""
-    hint = str(_hints()[key]).replace("typing.", "")
+    hint = _hint_text(_hints()[key])
     fail = ConfigError(f"{key} = {value!r}: expected {hint}")
     if key == "rewards":
         if not isinstance(value, Mapping):
@@ -477,6 +483,10 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     try:
         return tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"config {path} is not UTF-8 text (byte {exc.start}); TOML must be"
+        ) from None
     except OSError as exc:
         raise ConfigError(f"cannot read config {path}: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
@@ -506,10 +516,31 @@ def build_config(
                 )
             data = {**PRESETS[name], **data}
         file_data.pop("preset", None)
-        data.update(file_data)
-    data = apply_overrides(data, overrides)
-    data.update({k: v for k, v in explicit.items() if v is not None})
+        data = _with_layer(data, file_data)
+    overrides = list(overrides)
+    overridden = apply_overrides(data, overrides)
+    named = {parse_override(text)[0].split(".")[0] for text in overrides}
+    data = _with_layer(data, {k: overridden[k] for k in named})
+    data = _with_layer(data, {k: v for k, v in explicit.items() if v is not None})
     return from_dict(data)
+
+
+def _with_layer(data: dict[str, Any], layer: Mapping[str, Any]) -> dict[str, Any]:
+    """``data`` with the keys of a later layer on top. Env weights belong to the env specs they
+    came with: a layer that replaces the specs but not the weights drops the weights (equal
+    weights then), so ``--preset fast --env SPEC`` does not keep the preset's two weights."""
+    out = {**data, **layer}
+    if (
+        "env" in layer
+        and "env_weights" not in layer
+        and _specs(layer["env"]) != _specs(data.get("env"))
+    ):
+        out.pop("env_weights", None)
+    return out
+
+
+def _specs(value: Any) -> list[Any]:
+    return [value] if isinstance(value, str) else list(value or ())
 
 
 def to_toml(cfg: TrainConfig) -> str:

@@ -1,0 +1,63 @@
+"""argparse ``type=`` converters that check a value where the user typed it.
+
+A value out of range is a usage error (exit status 2, one line naming the option), caught before
+a command starts, not a traceback or a hang inside it (``--timeout nan`` or ``-1``, ``--seed -1``,
+``--alt-m nan``). Standard library only: flight commands use these too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+
+
+def _number(text: str, kind: type[int] | type[float], what: str) -> float:
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"wants {what}, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"wants a finite number, got {text!r}")
+    return value
+
+
+def int_at_least(low: int) -> Callable[[str], int]:
+    """An integer ``>= low``."""
+
+    def convert(text: str) -> int:
+        value = int(_number(text, int, "an integer"))
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {value}")
+        return value
+
+    convert.__name__ = f"integer >= {low}"  # argparse names the type in some messages
+    return convert
+
+
+def float_in(
+    low: float = -math.inf, high: float = math.inf, *, low_open: bool = False
+) -> Callable[[str], float]:
+    """A finite float in ``[low, high]`` (``(low, high]`` with ``low_open``)."""
+    interval = f"{'(' if low_open else '['}{low:g}, {high:g}]"
+
+    def convert(text: str) -> float:
+        value = _number(text, float, "a number")
+        if value < low or value > high or (low_open and value == low):
+            if high == math.inf:
+                bound = f"> {low:g}" if low_open else f">= {low:g}"
+                raise argparse.ArgumentTypeError(f"must be a number {bound}, got {text}")
+            raise argparse.ArgumentTypeError(f"must be a number in {interval}, got {text}")
+        return value
+
+    convert.__name__ = "number"
+    return convert
+
+
+#: The common cases, named.
+non_negative_int = int_at_least(0)
+positive_int = int_at_least(1)
+finite_float = float_in()
+non_negative_float = float_in(0.0)
+positive_float = float_in(0.0, low_open=True)
+probability = float_in(0.0, 1.0)
