@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import math
 import re
 import signal
 import sys
@@ -24,6 +25,14 @@ from sim.mock_vehicle import (
     MockVehicleConfig,
     MockVehicleError,
     run_fleet,
+)
+from uavfleet.argtypes import (
+    float_in,
+    int_in,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    probability,
 )
 from uavfleet.mavlink.endpoint import Endpoint
 from uavfleet.mavlink.errors import MavlinkError
@@ -40,37 +49,38 @@ def _home(text: str) -> tuple[float, float, float]:
         raise argparse.ArgumentTypeError(
             f"--home wants numbers LAT,LON[,ALT], got {text!r}"
         ) from None
-    return (values[0], values[1], values[2] if len(values) == 3 else 0.0)
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"--home wants finite numbers, got {text!r}")
+    lat, lon = values[0], values[1]
+    if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
+        raise argparse.ArgumentTypeError(
+            f"--home {lat:g},{lon:g} is not a latitude in (-90, 90) and a longitude in [-180, 180]"
+        )
+    return (lat, lon, values[2] if len(values) == 3 else 0.0)
 
 
 def _window(text: str) -> tuple[float, float]:
     start, sep, duration = text.partition(":")
-    try:
-        if not sep:
-            raise ValueError
-        return float(start), float(duration)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"wants START:DURATION in seconds, got {text!r}") from None
+    if not sep:
+        raise argparse.ArgumentTypeError(f"wants START:DURATION in seconds, got {text!r}")
+    return _seconds(start, text), _seconds(duration, text)
 
 
 def _open_window(text: str) -> tuple[float, float | None]:
     start, sep, duration = text.partition(":")
+    return _seconds(start, text), (_seconds(duration, text) if sep else None)
+
+
+def _seconds(part: str, text: str) -> float:
     try:
-        return float(start), (float(duration) if sep else None)
-    except ValueError:
+        return non_negative_float(part)
+    except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(
-            f"wants START[:DURATION] in seconds, got {text!r}"
+            f"wants START[:DURATION] in seconds >= 0, got {text!r}"
         ) from None
 
 
-def _probability(text: str) -> float:
-    try:
-        p = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"wants a probability, got {text!r}") from None
-    if not 0.0 <= p <= 1.0:
-        raise argparse.ArgumentTypeError(f"wants a probability in [0, 1], got {p}")
-    return p
+percent = float_in(0.0, 100.0)
 
 
 #: Negative numbers and comma lists of them (``-35.36,149.17``) are values, not options.
@@ -94,34 +104,60 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_HOME,
         help="LAT,LON[,ALT_AMSL] (default ArduPilot CMAC)",
     )
-    parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    parser.add_argument("--sysid", type=int_in(1, 254), default=1, help="MAVLink system id")
     parser.add_argument(
-        "--count", type=int, default=1, help="vehicles to run (ids and ports +1 each)"
+        "--count", type=int_in(1, 250), default=1, help="vehicles to run (ids and ports +1 each)"
     )
-    parser.add_argument("--time-scale", type=float, default=1.0, help="simulated s per wall s")
-    parser.add_argument("--cruise-speed", type=float, default=5.0, help="m/s (WPNAV_SPEED)")
-    parser.add_argument("--climb-rate", type=float, default=2.5, help="m/s")
-    parser.add_argument("--accel", type=float, default=3.0, help="m/s^2")
-    parser.add_argument("--rtl-alt", type=float, default=15.0, help="RTL altitude, m above home")
-    parser.add_argument("--battery-drain-per-s", type=float, default=0.05, help="%% per s armed")
-    parser.add_argument("--battery-drain-per-m", type=float, default=0.005, help="%% per m flown")
     parser.add_argument(
-        "--battery-failsafe-pct", type=float, default=20.0, help="RTL below this %%"
+        "--time-scale", type=positive_float, default=1.0, help="simulated s per wall s"
     )
-    parser.add_argument("--battery-start", type=float, default=100.0, help="initial charge, %%")
+    parser.add_argument(
+        "--cruise-speed", type=positive_float, default=5.0, help="m/s (WPNAV_SPEED)"
+    )
+    parser.add_argument("--climb-rate", type=positive_float, default=2.5, help="m/s")
+    parser.add_argument("--accel", type=positive_float, default=3.0, help="m/s^2")
+    parser.add_argument(
+        "--rtl-alt", type=positive_float, default=15.0, help="RTL altitude, m above home"
+    )
+    parser.add_argument(
+        "--battery-drain-per-s", type=non_negative_float, default=0.05, help="%% per s armed"
+    )
+    parser.add_argument(
+        "--battery-drain-per-m", type=non_negative_float, default=0.005, help="%% per m flown"
+    )
+    parser.add_argument(
+        "--battery-failsafe-pct", type=percent, default=20.0, help="RTL below this %%"
+    )
+    parser.add_argument(
+        "--battery-start",
+        type=float_in(0.0, 100.0, low_open=True),
+        default=100.0,
+        help="initial charge, %%",
+    )
     parser.add_argument("--signing-key", help="MAVLink 2 signing: 64 hex digits or a passphrase")
-    parser.add_argument("--seed", type=int, default=None, help="seed for packet-loss draws")
-    parser.add_argument("--duration", type=float, default=0.0, help="stop after S wall seconds")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=None, help="seed for packet-loss draws"
+    )
+    parser.add_argument(
+        "--duration",
+        type=non_negative_float,
+        default=0.0,
+        help="stop after S wall seconds (0: run)",
+    )
     faults = parser.add_argument_group("faults (times in simulated seconds since start)")
-    faults.add_argument("--loss-in", type=_probability, default=0.0, help="drop P of incoming")
-    faults.add_argument("--loss-out", type=_probability, default=0.0, help="drop P of outgoing")
-    faults.add_argument("--latency-ms", type=float, default=0.0, help="added one-way delay (wall)")
+    faults.add_argument("--loss-in", type=probability, default=0.0, help="drop P of incoming")
+    faults.add_argument("--loss-out", type=probability, default=0.0, help="drop P of outgoing")
+    faults.add_argument(
+        "--latency-ms", type=non_negative_float, default=0.0, help="added one-way delay (wall)"
+    )
     faults.add_argument(
         "--outage", type=_window, action="append", default=[], help="START:DURATION, link silent"
     )
     faults.add_argument("--gps-loss", type=_open_window, help="START[:DURATION] without a GPS fix")
-    faults.add_argument("--battery-failsafe-at", type=float, help="battery failsafe (RTL) at T")
-    faults.add_argument("--crash-at", type=float, help="stop answering entirely at T")
+    faults.add_argument(
+        "--battery-failsafe-at", type=non_negative_float, help="battery failsafe (RTL) at T"
+    )
+    faults.add_argument("--crash-at", type=non_negative_float, help="stop answering entirely at T")
 
 
 def build_configs(args: argparse.Namespace) -> list[MockVehicleConfig]:

@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from uavfleet.core.errors import UavfleetError
 
 
 def _number(text: str, kind: type[int] | type[float], what: str) -> float:
@@ -22,16 +25,17 @@ def _number(text: str, kind: type[int] | type[float], what: str) -> float:
     return value
 
 
-def int_at_least(low: int) -> Callable[[str], int]:
-    """An integer ``>= low``."""
+def int_in(low: int, high: int | None = None) -> Callable[[str], int]:
+    """An integer in ``low..high`` (``>= low`` without ``high``)."""
 
     def convert(text: str) -> int:
         value = int(_number(text, int, "an integer"))
-        if value < low:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {value}")
+        if value < low or (high is not None and value > high):
+            bound = f">= {low}" if high is None else f"in {low}..{high}"
+            raise argparse.ArgumentTypeError(f"must be an integer {bound}, got {value}")
         return value
 
-    convert.__name__ = f"integer >= {low}"  # argparse names the type in some messages
+    convert.__name__ = "integer"  # argparse names the type in some messages
     return convert
 
 
@@ -55,9 +59,29 @@ def float_in(
 
 
 #: The common cases, named.
-non_negative_int = int_at_least(0)
-positive_int = int_at_least(1)
+non_negative_int = int_in(0)
+positive_int = int_in(1)
 finite_float = float_in()
 non_negative_float = float_in(0.0)
 positive_float = float_in(0.0, low_open=True)
 probability = float_in(0.0, 1.0)
+
+
+def out_folder(text: str) -> Path:
+    """A folder to write into: one that does not exist yet (it is created) or a folder, never
+    an existing file."""
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a file; name a folder to write into")
+    return path
+
+
+def refuse_overwrite(folder: Path, names: Iterable[str], force: bool) -> None:
+    """Raise :class:`UavfleetError` when ``folder`` already holds one of ``names``, unless
+    ``force``: output a user made earlier is never replaced without asking."""
+    present = [name for name in names if (folder / name).exists()]
+    if present and not force:
+        raise UavfleetError(
+            f"{folder} already holds {', '.join(present)}; pass --force to replace "
+            "it, or choose another folder"
+        )

@@ -77,7 +77,7 @@ class _Parser(argparse.ArgumentParser):
     """Usage errors on one line (the full usage is one ``--help`` away), exit status 2."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+        self.exit(2, f"error: {message} (see '{self.prog} --help')\n")
 
 
 class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -166,15 +166,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; returns its exit status: 0 done, 1 a mission that ran and failed,
     2 a usage or input error, 130 interrupted, :data:`EXIT_INTERNAL` a bug."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    top = _top_parser()
-    # Global options come before the command; everything after it belongs to the command.
+    # Options before the command are the top parser's; everything after it is the command's.
     split = next((i for i, a in enumerate(argv) if a in COMMANDS), len(argv))
-    top_args = top.parse_args([*argv[:split], *argv[split : split + 1]])
     try:
+        top_args = _top_parser().parse_args([*argv[:split], *argv[split : split + 1]])
         parser, module = command_parser(top_args.command)
         args = parser.parse_args(argv[split + 1 :], namespace=top_args)
         configure_logging(args.log_level, args.log_json)
         return int(module.run(args) or 0)
+    except SystemExit as exc:  # --help, --version, or a usage error (already printed)
+        return exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 2
     except UavfleetError as exc:
         return _fail(f"error: {exc}", 2)
     except OSError as exc:  # a file or folder the user named: unreadable, missing, in the way

@@ -154,7 +154,7 @@ def test_record_writes_the_figures_into_the_policy_card(
 
     run("--out", str(tmp_path / "a"))
     run("--out", str(tmp_path / "b"), "--sweep", "--sweep-losses", "0.3", "--comm-delay", "1")
-    run("--out", str(tmp_path / "a"))  # the same command again replaces its entry
+    run("--out", str(tmp_path / "a"), "--force")  # the same command again replaces its entry
     card = json.loads((policy / "card.json").read_text())
     runs = card["evaluation"]["runs"]
     assert len(runs) == 2 and all(r["maps"] == 3 for r in runs)

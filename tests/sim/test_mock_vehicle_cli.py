@@ -89,7 +89,6 @@ def test_listen_and_defaults():
         (["--out", "udpin:127.0.0.1:14550"], "use udpin:/tcpin: with --listen"),
         (["--listen", "udpout:127.0.0.1:14550"], "use udpin:/tcpin: with --listen"),
         (["--out", "nonsense"], "unknown kind"),
-        (["--count", "0"], "--count"),
         (["--sysid", "250", "--count", "10"], "254"),
         (["--listen", "udpin:127.0.0.1:0", "--count", "2"], "explicit port"),
         (["--out", "/dev/ttyUSB0:57600"], "network endpoint"),
@@ -101,7 +100,10 @@ def test_bad_options_are_user_errors(argv, fragment):
         mock_vehicle_cli.build_configs(parse(*argv))
 
 
-@pytest.mark.parametrize("argv", [["--home", "47.1"], ["--loss-in", "2"], ["--gps-loss", "x"]])
+@pytest.mark.parametrize(
+    "argv",
+    [["--home", "47.1"], ["--loss-in", "2"], ["--gps-loss", "x"], ["--count", "0"]],
+)
 def test_bad_option_syntax_is_rejected_by_argparse(argv, capsys):
     with pytest.raises(SystemExit) as exited:
         parse(*argv)

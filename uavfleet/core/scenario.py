@@ -28,6 +28,10 @@ from uavfleet.core.errors import UavfleetError
 from uavfleet.core.grid import Cell
 from uavfleet.core.planning import distance_from
 
+#: Largest grid side in cells, for scenario files, spec strings and area files alike: policies
+#: are trained on grids far smaller, and a side of thousands (a typo) would ask for gigabytes.
+MAX_GRID_SIDE = 256
+
 OBSTACLE_CHAR = "#"
 HIDDEN_CHAR = "?"  # an obstacle that is not declared: found only by sensing
 FREE_CHAR = "."
@@ -192,6 +196,11 @@ def validate(scn: Scenario) -> None:
     if obstacles.ndim != 2 or obstacles.shape[0] == 0 or obstacles.shape[1] == 0:
         raise ScenarioError(f"scenario {scn.name!r}: the grid must be a non-empty 2-D array")
     shape = scn.shape
+    if max(shape) > MAX_GRID_SIDE:
+        raise ScenarioError(
+            f"scenario {scn.name!r}: a {shape[0]}x{shape[1]} grid is over the "
+            f"{MAX_GRID_SIDE}x{MAX_GRID_SIDE} limit"
+        )
     if not scn.starts:
         raise ScenarioError(f"scenario {scn.name!r}: at least one start cell is needed")
     if scn.max_steps <= 0:
@@ -452,7 +461,10 @@ def _size(text: str, what: str) -> tuple[int, int]:
     match = re.fullmatch(r"(\d+)x(\d+)", text)
     if not match:
         raise ScenarioError(f"{what} must look like 20x20, got {text!r}")
-    return int(match[1]), int(match[2])
+    rows, cols = int(match[1]), int(match[2])
+    if not (1 <= rows <= MAX_GRID_SIDE and 1 <= cols <= MAX_GRID_SIDE):
+        raise ScenarioError(f"{what} {rows}x{cols}: each side must be in 1..{MAX_GRID_SIDE} cells")
+    return rows, cols
 
 
 def parse_spec(text: str) -> RandomSpec:
@@ -463,7 +475,14 @@ def parse_spec(text: str) -> RandomSpec:
             f"bad env spec {text!r}; expected random:HxW:DENSITY:AGENTS[:key=value...], "
             "e.g. random:20x20:0.1:3"
         )
-    rows, cols, density, agents = int(match[1]), int(match[2]), float(match[3]), int(match[4])
+    rows, cols = _size(f"{match[1]}x{match[2]}", f"spec {text!r}: map size")
+    agents = int(match[4])
+    try:
+        density = float(match[3])
+    except ValueError:
+        density = math.nan
+    if not 0.0 <= density < 1.0:
+        raise ScenarioError(f"spec {text!r}: obstacle density must be in [0, 1), got {match[3]}")
     options: dict[str, Any] = {}
     env_options: dict[str, float | int] = {}
     for item in filter(None, match[5].split(":")):
@@ -473,11 +492,15 @@ def parse_spec(text: str) -> RandomSpec:
                 raise ScenarioError(f"spec {text!r}: starts must be random or base")
             options["starts"] = value
         elif key == "steps":
+            if not value.isdigit() or int(value) < 1:
+                raise ScenarioError(f"spec {text!r}: steps must be a positive integer")
             options["max_steps"] = int(value)
         elif key == "pad":
             options["pad"] = _size(value, "pad")
         elif key == "min":
             options["min_size"] = _size(value, "min")
+            if options["min_size"][0] > rows or options["min_size"][1] > cols:
+                raise ScenarioError(f"spec {text!r}: min {value} is larger than the map")
         elif key in SPEC_ENV_OPTIONS:
             keyword, kind = SPEC_ENV_OPTIONS[key]
             try:
@@ -488,8 +511,8 @@ def parse_spec(text: str) -> RandomSpec:
                 ) from None
         else:
             raise ScenarioError(f"spec {text!r}: unknown option {key!r}")
-    if rows < 1 or cols < 1 or agents < 1:
-        raise ScenarioError(f"spec {text!r}: sizes and agent count must be positive")
+    if agents < 1:
+        raise ScenarioError(f"spec {text!r}: the agent count must be positive")
     pad = options.get("pad")
     if pad is not None and (pad[0] < rows or pad[1] < cols):
         raise ScenarioError(f"spec {text!r}: pad {pad[0]}x{pad[1]} is smaller than the map")

@@ -16,7 +16,9 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from uavfleet.argtypes import non_negative_int, out_folder, positive_int, refuse_overwrite
 from uavfleet.baselines import expand_baseline_names
+from uavfleet.core.atomic import atomic_write_text
 from uavfleet.evaluate.conditions import add_terrain_arguments, terrain_kwargs
 from uavfleet.evaluate.robustness import (
     conditions_of,
@@ -25,10 +27,14 @@ from uavfleet.evaluate.robustness import (
     robustness_plots,
 )
 from uavfleet.evaluate.runner import EvalError, EvalOptions, MethodSpec, evaluate, with_loss
+from uavfleet.evaluate.sim_args import add_sim_arguments, comm_mode
 from uavfleet.evaluate.suites import BUILTIN_SUITES, SUITE_CONDITIONS, resolve_suite
 
 if TYPE_CHECKING:
     from uavfleet.evaluate.table import Summary
+
+#: What a run writes into ``--out`` and what ``--force`` allows it to replace.
+OUTPUTS = ("results.jsonl", "table.md", "config.json")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,38 +56,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="comma-separated baselines (random, frontier-walk, greedy, greedy-noholes, "
         "partition), 'all' (default) or 'none'",
     )
-    parser.add_argument("--out", type=Path, default=Path("eval-out"), help="output folder")
-    parser.add_argument("--maps", type=int, default=None, metavar="K", help="first K maps only")
-    parser.add_argument("--seeds", type=int, default=1, metavar="S", help="repeats per map")
-    parser.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    parser.add_argument("--out", type=out_folder, default=Path("eval-out"), help="output folder")
     parser.add_argument(
-        "--comm",
-        choices=("shared", "per-agent"),
-        default=None,
-        help="map sharing: one shared map, or per-UAV maps merged from teammates' deltas "
-        "(default: shared, per-agent when --comm-loss or --comm-delay is given)",
+        "--force", action="store_true", help="replace the results of an earlier run in --out"
     )
     parser.add_argument(
-        "--comm-loss",
-        type=float,
-        default=0.0,
-        metavar="P",
-        help="probability that a map delta is dropped (per-agent model)",
+        "--maps", type=positive_int, default=None, metavar="K", help="first K maps only"
     )
     parser.add_argument(
-        "--comm-delay",
-        type=int,
-        default=0,
-        metavar="K",
-        help="steps a map delta takes to arrive (per-agent model)",
+        "--seeds", type=positive_int, default=1, metavar="S", help="repeats per map"
     )
-    parser.add_argument(
-        "--obs-noise",
-        type=float,
-        default=0.0,
-        metavar="Q",
-        help="probability of misreading a cell's explored state",
-    )
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="base seed")
+    add_sim_arguments(parser)
     add_terrain_arguments(parser)
     parser.add_argument(
         "--robustness",
@@ -102,7 +88,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--fallback",
-        type=int,
+        type=non_negative_int,
         default=None,
         metavar="K",
         help="wrap learned policies in the frontier fallback with patience K",
@@ -114,12 +100,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--workers",
-        type=int,
+        type=positive_int,
         default=None,
         help="worker processes (default: 2 when the run is big enough)",
     )
     parser.add_argument(
-        "--chunk-size", type=int, default=10, help="scenarios per batched environment (default 10)"
+        "--chunk-size", type=positive_int, default=10, help="scenarios per batched environment"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
@@ -144,13 +130,7 @@ def _options(args: argparse.Namespace, suite: dict[str, Any]) -> EvalOptions:
     if args.comm is None and not (args.comm_loss or args.comm_delay) and "comm" in suite:
         # the suite's own map sharing, unless the command names one
         args = argparse.Namespace(**{**vars(args), **{k: suite[k] for k in _SUITE_COMM}})
-    comm = args.comm or ("per-agent" if args.comm_loss or args.comm_delay else "shared")
-    if comm == "shared" and (args.comm_loss or args.comm_delay):
-        raise EvalError("--comm-loss and --comm-delay need --comm per-agent")
-    if args.chunk_size < 1:
-        raise EvalError(f"--chunk-size must be at least 1, got {args.chunk_size}")
-    if args.fallback is not None and args.fallback < 0:
-        raise EvalError(f"--fallback patience must be >= 0, got {args.fallback}")
+    comm = comm_mode(args)
     opts = EvalOptions(
         comm=comm,
         comm_loss=args.comm_loss,
@@ -175,8 +155,12 @@ def _methods(args: argparse.Namespace) -> list[MethodSpec]:
     names = [] if args.baselines.strip() == "none" else expand_baseline_names(args.baselines)
     methods = [MethodSpec.for_baseline(n) for n in names]
     for directory in args.policy:
-        if not Path(directory).is_dir():
+        if not Path(directory).exists():
             raise EvalError(f"--policy {directory}: no such folder")
+        if not Path(directory).is_dir():
+            raise EvalError(
+                f"--policy {directory} is a file; give the policy folder (policy.pt + card.json)"
+            )
         methods.append(MethodSpec.for_policy(directory, args.fallback))
     if not methods:
         raise EvalError("nothing to evaluate: give --policy DIR and/or --baselines")
@@ -255,6 +239,7 @@ def run(args: argparse.Namespace) -> int:
     if robust:
         conditions = [c.options for c in robust]
     out: Path = args.out
+    refuse_overwrite(out, OUTPUTS, args.force)
     out.mkdir(parents=True, exist_ok=True)
     total = len(methods) * len(scenarios) * base.seeds * len(conditions)
     bar = None
@@ -282,14 +267,13 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
 
+    # The command that reproduces the figures (--force changes none of them).
     command = (
-        "uavfleet eval " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+        "uavfleet eval " + " ".join(shlex.quote(a) for a in sys.argv[2:] if a != "--force")
         if (len(sys.argv) > 1 and sys.argv[1] == "eval")
         else None
     )
-    with (out / "results.jsonl").open("w") as f:
-        for row in rows:
-            f.write(json.dumps(row) + "\n")
+    atomic_write_text(out / "results.jsonl", "".join(json.dumps(row) + "\n" for row in rows))
     table = render_table_md(
         rows, suite=suite, maps=len(scenarios), seeds=base.seeds, command=command
     )
@@ -297,7 +281,7 @@ def run(args: argparse.Namespace) -> int:
     if robust:
         table += "\n" + robustness_md(summaries, robust)
         robustness_plots(summaries, robust, out, suite)
-    (out / "table.md").write_text(table)
+    atomic_write_text(out / "table.md", table)
     first = [s for s in summaries if conditions_of(s) == conditions_of(conditions[0])]
     bar_charts(first, out, suite)
     coverage_maps(scenarios[0], owners, out / "coverage_maps.png")
@@ -309,9 +293,9 @@ def run(args: argparse.Namespace) -> int:
         "methods": [asdict(m) for m in methods],
         "conditions": [asdict(replace(c)) for c in conditions],
     }
-    (out / "config.json").write_text(json.dumps(config, indent=1))
+    atomic_write_text(out / "config.json", json.dumps(config, indent=1))
     if args.record:
         record_in_card(args.policy[0], suite, len(scenarios), command or "", summaries)
-    print((out / "table.md").read_text())
+    print(table)
     print(f"wrote {out}/results.jsonl, table.md and figures")
     return 0

@@ -14,8 +14,10 @@ from typing import Any
 
 import numpy as np
 
+from uavfleet.argtypes import non_negative_int, out_folder
 from uavfleet.baselines import BASELINE_NAMES, make_baseline
 from uavfleet.evaluate.conditions import add_terrain_arguments, terrain_kwargs
+from uavfleet.evaluate.sim_args import add_sim_arguments, comm_mode
 
 log = logging.getLogger(__name__)
 
@@ -29,12 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--policy", default="greedy-noholes", choices=BASELINE_NAMES, help="baseline to fly"
     )
-    parser.add_argument("--seed", type=int, default=0, help="episode seed")
-    parser.add_argument("--out", type=Path, default=None, help="folder for coverage.png")
-    parser.add_argument("--comm", default="shared", choices=("shared", "per-agent"))
-    parser.add_argument("--comm-loss", type=float, default=0.0, help="delta loss probability")
-    parser.add_argument("--comm-delay", type=int, default=0, help="delta delay in steps")
-    parser.add_argument("--obs-noise", type=float, default=0.0, help="explored-cell flip prob")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="episode seed")
+    parser.add_argument("--out", type=out_folder, default=None, help="folder for coverage.png")
+    add_sim_arguments(parser)
     add_terrain_arguments(parser)
     parser.add_argument(
         "--no-auto-return", action="store_true", help="the policy must fly home itself"
@@ -46,9 +45,10 @@ def run(args: argparse.Namespace) -> int:
     import sim
     from sim.render import save_coverage_figure
 
-    options: dict[str, Any] = {"comm": args.comm, "obs_noise": args.obs_noise}
+    comm = comm_mode(args)
+    options: dict[str, Any] = {"comm": comm, "obs_noise": args.obs_noise}
     options.update(terrain_kwargs(args))
-    if args.comm == "per-agent":
+    if comm == "per-agent":
         options.update(comm_loss=args.comm_loss, comm_delay=args.comm_delay)
     env = sim.make_env(args.env, render_mode="ansi", auto_return=not args.no_auto_return, **options)
     policy = make_baseline(args.policy)

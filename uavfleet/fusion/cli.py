@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from uavfleet.argtypes import non_negative_int, positive_float
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.fusion import FusionMap
 from uavfleet.fusion import codec
@@ -50,30 +51,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--store", type=Path, help="directory for the persisted fused map")
     parser.add_argument("--key-file", type=Path, help="mission key file (hex); signs messages")
-    parser.add_argument("--lease-s", type=float, default=3.0, help="zenoh link lease, seconds")
+    parser.add_argument(
+        "--lease-s", type=positive_float, default=3.0, help="zenoh link lease, seconds"
+    )
     parser.add_argument("--zenoh-config", help="zenoh JSON5 config file, passed through (TLS)")
     parser.add_argument(
         "--multicast-scouting", action="store_true", help="also find nodes by UDP multicast"
     )
     parser.add_argument(
-        "--persist-period-s", type=float, default=1.0, help="daemon: persist at most this often"
+        "--persist-period-s",
+        type=positive_float,
+        default=1.0,
+        help="daemon: persist at most this often",
     )
     parser.add_argument(
         "--snapshot-period-s",
-        type=float,
+        type=positive_float,
         default=2.0,
         help="daemon: push the full map this often (also whenever a member joins)",
     )
     parser.add_argument(
         "--timeout",
-        type=float,
+        type=positive_float,
         default=None,
         help="status: seconds to wait for answers (default 2); return: for every vehicle to "
         "acknowledge (default 10)",
     )
     parser.add_argument("--json", action="store_true", help="status: print JSON")
     parser.add_argument(
-        "--vehicle", type=int, metavar="ID", help="return: only this vehicle (default: all)"
+        "--vehicle",
+        type=non_negative_int,
+        metavar="ID",
+        help="return: only this vehicle (default: all)",
     )
 
 

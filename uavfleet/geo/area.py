@@ -22,11 +22,9 @@ from pyproj import Transformer
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.grid import Cell
 from uavfleet.core.planning import distance_from
-from uavfleet.core.scenario import Scenario, ScenarioError
+from uavfleet.core.scenario import MAX_GRID_SIDE, Scenario, ScenarioError
 from uavfleet.geo.frame import GridFrame
 
-#: Largest grid side in cells (policies are trained on grids far smaller; this catches unit slips).
-MAX_GRID_SIDE = 256
 #: Largest grid side in metres; up to it grid distances stay within 0.5 m of the geodesic (4 mm
 #: at 10 km, see docs/geo.md), and a cell size in the wrong unit is caught.
 MAX_EXTENT_M = 50_000.0

@@ -12,14 +12,23 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
-import json
 import os
 import signal
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from uavfleet.argtypes import (
+    float_in,
+    int_in,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from uavfleet.core import UavfleetError
+from uavfleet.core.atomic import atomic_write_text
+from uavfleet.onboard.flightlog import to_json
 
 if TYPE_CHECKING:
     from uavfleet.onboard.runner import FlyOptions
@@ -31,9 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--vehicle", required=True, help="MAVLink endpoint, e.g. udpin:127.0.0.1:14550"
     )
     parser.add_argument(
-        "--id", type=int, required=True, dest="vehicle_id", help="vehicle index 0..N-1"
+        "--id", type=non_negative_int, required=True, dest="vehicle_id", help="vehicle index 0..N-1"
     )
-    parser.add_argument("--uavs", type=int, required=True, help="fleet size N")
+    parser.add_argument("--uavs", type=positive_int, required=True, help="fleet size N")
     parser.add_argument("--mission", required=True, help="mission name (the mesh key space)")
     parser.add_argument("--area", required=True, help="area file (origin JSON or GeoJSON)")
     parser.add_argument(
@@ -44,33 +53,58 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     mesh.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to connect to")
     mesh.add_argument("--mesh-daemon", help="the local map-sharing daemon's Zenoh endpoint")
     mesh.add_argument("--mesh-key-file", help="file holding the mission key (signs mesh messages)")
-    mesh.add_argument("--lease-s", type=float, default=3.0, help="Zenoh lease (fleet-wide)")
+    mesh.add_argument(
+        "--lease-s", type=positive_float, default=3.0, help="Zenoh lease (fleet-wide)"
+    )
     mesh.add_argument("--zenoh-config", help="Zenoh JSON5 config file, passed through")
     fl = parser.add_argument_group("flight")
-    fl.add_argument("--alt-m", type=float, default=20.0, help="altitude of layer 0 above home")
-    fl.add_argument("--alt-sep-m", type=float, default=3.0, help="altitude step per vehicle id")
+    fl.add_argument(
+        "--alt-m", type=positive_float, default=20.0, help="altitude of layer 0 above home, m"
+    )
+    fl.add_argument(
+        "--alt-sep-m", type=non_negative_float, default=3.0, help="altitude step per vehicle id"
+    )
     fl.add_argument(
         "--patience",
-        type=int,
+        type=non_negative_int,
         default=5,
         help="decisions without progress before the planner fallback",
     )
-    fl.add_argument("--reserve-pct", type=float, default=20.0, help="battery to land with")
-    fl.add_argument("--ready-timeout-s", type=float, default=30.0)
     fl.add_argument(
-        "--link-timeout-s", type=float, default=5.0, help="vehicle silence that counts as link lost"
-    )
-    fl.add_argument("--goto-timeout-s", type=float, default=60.0, help="longest one-cell hop")
-    fl.add_argument("--wait-s", type=float, default=0.5, help="pause after a WAIT decision")
-    fl.add_argument(
-        "--landing-s", type=float, default=20.0, help="time a landing takes (battery budget)"
+        "--reserve-pct", type=float_in(0.0, 100.0), default=20.0, help="battery to land with"
     )
     fl.add_argument(
-        "--target-resend-s", type=float, default=1.0, help="re-send a goto target this often"
+        "--ready-timeout-s", type=positive_float, default=30.0, help="wait for a ready vehicle"
     )
-    fl.add_argument("--seed", type=int, default=0)
+    fl.add_argument(
+        "--link-timeout-s",
+        type=positive_float,
+        default=5.0,
+        help="vehicle silence that counts as link lost",
+    )
+    fl.add_argument(
+        "--goto-timeout-s", type=positive_float, default=60.0, help="longest one-cell hop"
+    )
+    fl.add_argument(
+        "--wait-s", type=non_negative_float, default=0.5, help="pause after a WAIT decision"
+    )
+    fl.add_argument(
+        "--landing-s",
+        type=non_negative_float,
+        default=20.0,
+        help="time a landing takes (battery budget)",
+    )
+    fl.add_argument(
+        "--target-resend-s",
+        type=positive_float,
+        default=1.0,
+        help="re-send a goto target this often",
+    )
+    fl.add_argument("--seed", type=non_negative_int, default=0, help="seed of sampled decisions")
     fl.add_argument("--signing-key", help="MAVLink 2 signing key: 64 hex digits or a passphrase")
-    fl.add_argument("--source-system", type=int, default=254, help="our MAVLink system id")
+    fl.add_argument(
+        "--source-system", type=int_in(1, 255), default=254, help="our MAVLink system id"
+    )
     parser.add_argument("--log", dest="log_path", help="flight log (JSON lines)")
     parser.add_argument("--summary", help="also write the end summary to this JSON file")
 
@@ -151,9 +185,8 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     options = options_from(args)
     summary = asyncio.run(_fly_until_stopped(options))
-    text = json.dumps(summary.to_dict())
     if args.summary:
-        Path(args.summary).write_text(text + "\n")
+        atomic_write_text(Path(args.summary), to_json(summary.to_dict()) + "\n")
     print(
         f"vehicle {summary.vehicle}: {summary.cells_visited} cells, {summary.new_cells} new, "
         f"coverage {summary.coverage:.0%}, returned ({summary.return_reason}), "

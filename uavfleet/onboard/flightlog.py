@@ -21,6 +21,7 @@ logs of several vehicles up), ``vehicle`` (the agent id) and ``event``. Events a
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -61,7 +62,7 @@ class FlightLog:
             **fields,
         }
         if self._file is not None:
-            self._file.write(json.dumps(record, default=_jsonable) + "\n")
+            self._file.write(to_json(record) + "\n")
             self._file.flush()
         if self._keep:
             self.records.append(record)
@@ -82,6 +83,28 @@ class FlightLog:
         tb: TracebackType | None,
     ) -> None:
         self.close()
+
+
+def to_json(value: Any) -> str:
+    """``value`` as strict JSON text: numpy values as lists and numbers, and a NaN or an
+    infinity (a reading the vehicle did not have) as null, never the bare ``NaN`` that JSON
+    readers refuse."""
+    try:
+        return json.dumps(value, default=_jsonable, allow_nan=False)
+    except ValueError:
+        return json.dumps(_finite(value), default=_jsonable, allow_nan=False)
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple | set | frozenset):
+        return [_finite(v) for v in value]
+    if hasattr(value, "tolist"):
+        return _finite(value.tolist())
+    return value
 
 
 def _jsonable(value: Any) -> Any:

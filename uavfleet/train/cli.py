@@ -13,6 +13,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from uavfleet.argtypes import non_negative_int, out_folder, positive_int
+from uavfleet.core.atomic import atomic_write_text
+from uavfleet.core.errors import UavfleetError
 from uavfleet.train.config import PRESETS, build_config, field_docs, init_fields, to_toml
 
 
@@ -30,9 +33,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="SPEC",
         help="training env spec, e.g. random:20x20:0.1:3 (repeat to mix specs)",
     )
-    parser.add_argument("--out", required=True, metavar="DIR", help="run directory")
-    parser.add_argument("--total-steps", type=int, metavar="N", help="environment steps in all")
-    parser.add_argument("--seed", type=int, help="seed (recorded in the card)")
+    parser.add_argument(
+        "--out", type=out_folder, required=True, metavar="DIR", help="run directory"
+    )
+    parser.add_argument(
+        "--total-steps", type=positive_int, metavar="N", help="environment steps in all"
+    )
+    parser.add_argument("--seed", type=non_negative_int, help="seed (recorded in the card)")
     parser.add_argument("--mode", choices=("ippo", "shared", "mappo"), help="algorithm mode")
     parser.add_argument(
         "--set",
@@ -41,7 +48,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="override a config key (TOML value syntax; rewards.NAME=x for a reward weight)",
     )
-    parser.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from DIR/checkpoint.pt with its config (only --total-steps may change)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-export", action="store_true", help="skip the export to DIR/policy")
 
@@ -51,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     if args.resume:
+        _refuse_resume_changes(args)
         # The checkpoint's config wins, so a resumed run is the same run (total steps may grow).
         from uavfleet.train.config import from_dict
 
@@ -77,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
             )
         command = _command(args)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.toml").write_text(to_toml(cfg))
+    atomic_write_text(out / "config.toml", to_toml(cfg))
 
     bar = None
     if not args.no_progress:
@@ -165,6 +177,28 @@ def run(args: argparse.Namespace) -> int:
     if result.policy_dir is not None:
         print(f"policy exported to {result.policy_dir}")
     return 0
+
+
+def _refuse_resume_changes(args: argparse.Namespace) -> None:
+    """A resumed run is the run its checkpoint holds: options that would change its config are
+    refused rather than dropped without a word."""
+    given = [
+        flag
+        for flag, value in (
+            ("--preset", args.preset),
+            ("--config", args.config),
+            ("--env", args.env),
+            ("--seed", args.seed),
+            ("--mode", args.mode),
+            ("--set", args.set),
+        )
+        if value is not None and value != []
+    ]
+    if given:
+        raise UavfleetError(
+            f"--resume keeps the config saved in {Path(args.out) / 'checkpoint.pt'}; drop "
+            f"{', '.join(given)} (only --total-steps may change), or train into a new --out"
+        )
 
 
 def _command(args: argparse.Namespace) -> str:

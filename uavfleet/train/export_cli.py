@@ -6,12 +6,16 @@ import argparse
 import json
 from pathlib import Path
 
+from uavfleet.argtypes import out_folder, refuse_overwrite
 from uavfleet.core.errors import UavfleetError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("checkpoint", help="DIR/checkpoint.pt, or the run directory DIR")
-    parser.add_argument("--out", required=True, metavar="DIR", help="policy folder to write")
+    parser.add_argument(
+        "--out", type=out_folder, required=True, metavar="DIR", help="policy folder to write"
+    )
+    parser.add_argument("--force", action="store_true", help="replace the policy already in --out")
     parser.add_argument("--name", help="policy name in the card (default: the folder name)")
     parser.add_argument(
         "--decision",
@@ -25,8 +29,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from uavfleet.onboard.runtime import CARD_NAME, POLICY_NAME
     from uavfleet.train.export import export_policy
     from uavfleet.train.ppo import CHECKPOINT_NAME, nets_from_checkpoint
+
+    refuse_overwrite(args.out, (POLICY_NAME, CARD_NAME), args.force)
 
     src = Path(args.checkpoint)
     if src.is_dir():
