@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from uavfleet.argtypes import non_negative_int, out_folder, positive_int
+from uavfleet.argtypes import non_negative_int, out_folder
 from uavfleet.core.atomic import atomic_write_text
 from uavfleet.core.errors import UavfleetError
 from uavfleet.train.config import PRESETS, build_config, field_docs, init_fields, to_toml
@@ -37,7 +37,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", type=out_folder, required=True, metavar="DIR", help="run directory"
     )
     parser.add_argument(
-        "--total-steps", type=positive_int, metavar="N", help="environment steps in all"
+        "--total-steps",
+        type=non_negative_int,
+        metavar="N",
+        help="environment steps in all (0: imitation only)",
     )
     parser.add_argument("--seed", type=non_negative_int, help="seed (recorded in the card)")
     parser.add_argument("--mode", choices=("ippo", "shared", "mappo"), help="algorithm mode")
@@ -103,21 +106,30 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     ema: dict[str, float] = {}
+    seen = {"episodes": 0.0, "live": math.nan}
 
     def on_update(row: dict[str, float]) -> None:
         for key in ("coverage/mean", "charts/episodic_return", "coverage/full_rate"):
             value = row.get(key, math.nan)
             if not math.isnan(value):
                 ema[key] = value if key not in ema else 0.9 * ema[key] + 0.1 * value
+        seen["episodes"] += row.get("charts/episodes", 0.0)
+        seen["live"] = row.get("coverage/live", math.nan)
         if bar is not None:
             bar.n = int(row["global_step"])
-            bar.set_postfix(
-                cov=f"{100 * ema.get('coverage/mean', math.nan):.1f}%",
-                full=f"{100 * ema.get('coverage/full_rate', math.nan):.0f}%",
-                ret=f"{ema.get('charts/episodic_return', math.nan):.1f}",
-                sps=f"{row['charts/SPS']:.0f}",
-                refresh=False,
-            )
+            # The running episodes' coverage moves from the first update; the episode figures
+            # only once an episode has ended (up to steps=N env steps later).
+            postfix = {"live": f"{100 * seen['live']:.1f}%"}
+            if ema:
+                postfix.update(
+                    cov=f"{100 * ema.get('coverage/mean', math.nan):.1f}%",
+                    full=f"{100 * ema.get('coverage/full_rate', math.nan):.0f}%",
+                    ret=f"{ema.get('charts/episodic_return', math.nan):.1f}",
+                )
+            else:
+                postfix["episodes"] = "none ended yet"
+            postfix["sps"] = f"{row['charts/SPS']:.0f}"
+            bar.set_postfix(postfix, refresh=False)
             bar.refresh()
 
     imitated = {"steps": 0}
@@ -161,7 +173,6 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    last = result.last_metrics
     if result.updates == 0:
         print(
             f"imitated {cfg.imitate_teacher} in {cfg.imitate_rounds} rounds, "
@@ -170,13 +181,25 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(
             f"trained {result.updates} updates, {result.global_step} env steps in "
-            f"{result.wall_time_s:.0f} s; last coverage "
-            f"{last.get('coverage/mean', math.nan):.3f}, "
-            f"return {last.get('charts/episodic_return', math.nan):.1f}"
+            f"{result.wall_time_s:.0f} s; {_outcome(ema, seen)}"
         )
     if result.policy_dir is not None:
         print(f"policy exported to {result.policy_dir}")
     return 0
+
+
+def _outcome(ema: dict[str, float], seen: dict[str, float]) -> str:
+    """The end-of-run figures, in words when no episode has ended (a short run)."""
+    live = f"coverage of the running episodes {100 * seen['live']:.1f}%"
+    if not ema:
+        return (
+            f"no episode has finished in this run yet ({live}); train longer (--total-steps) for "
+            "episode figures"
+        )
+    return (
+        f"{int(seen['episodes'])} episodes ended; recent ones (moving average): coverage "
+        f"{100 * ema['coverage/mean']:.1f}%, return {ema['charts/episodic_return']:.1f}; {live}"
+    )
 
 
 def _refuse_resume_changes(args: argparse.Namespace) -> None:
@@ -210,7 +233,7 @@ def _command(args: argparse.Namespace) -> str:
         parts += ["--config", args.config]
     for spec in args.env or []:
         parts += ["--env", spec]
-    parts += ["--out", args.out]
+    parts += ["--out", str(args.out)]
     for flag, value in (
         ("--total-steps", args.total_steps),
         ("--seed", args.seed),

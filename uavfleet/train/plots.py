@@ -56,7 +56,18 @@ def plot_curves(metrics_csv: str | Path, out_png: str | Path, window: int = 20) 
         label=f"moving average ({window} updates, by episodes)",
     )
     ax_r.set_ylabel("team episode reward")
-    ax_r.legend(loc="lower right")
+    if ok.any():
+        ax_r.legend(loc="lower right")
+    else:  # a short run: say so rather than draw empty axes
+        ax_r.set_yticks([])
+        ax_r.text(
+            0.5,
+            0.5,
+            "no episode has finished yet",
+            transform=ax_r.transAxes,
+            ha="center",
+            va="center",
+        )
     ax_r.grid(alpha=0.3)
     cov = col("coverage/mean")
     full = col("coverage/full_rate")
@@ -76,8 +87,18 @@ def plot_curves(metrics_csv: str | Path, out_png: str | Path, window: int = 20) 
         lw=2,
         label="episodes fully covered",
     )
+    live = col("coverage/live")
+    ax_c.plot(
+        steps,
+        100 * live,
+        color="tab:gray",
+        lw=1,
+        marker="o" if len(steps) < 3 else None,  # one update is one point, still visible
+        label="coverage of the running episodes",
+    )
     ax_c.set_ylabel("%")
     ax_c.set_ylim(0, 101)
+    ax_c.set_xlim(0, 1.02 * max(1.0, float(np.nanmax(steps, initial=0.0))))
     ax_c.set_xlabel("environment steps")
     ax_c.legend(loc="lower right")
     ax_c.grid(alpha=0.3)
