@@ -520,9 +520,10 @@ def build_config(
     overrides = list(overrides)
     overridden = apply_overrides(data, overrides)
     named = {parse_override(text)[0].split(".")[0] for text in overrides}
-    data = _with_layer(data, {k: overridden[k] for k in named})
-    data = _with_layer(data, {k: v for k, v in explicit.items() if v is not None})
-    return from_dict(data)
+    # --set and the explicit flags are one layer, the command line (the flags win within it).
+    command_line = {k: overridden[k] for k in named}
+    command_line.update({k: v for k, v in explicit.items() if v is not None})
+    return from_dict(_with_layer(data, command_line))
 
 
 def _with_layer(data: dict[str, Any], layer: Mapping[str, Any]) -> dict[str, Any]:
