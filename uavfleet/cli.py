@@ -77,7 +77,7 @@ class _Parser(argparse.ArgumentParser):
     """Usage errors on one line (the full usage is one ``--help`` away), exit status 2."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"error: {message} (see '{self.prog} --help')\n")
+        self.exit(2, _one_line(f"error: {message} (see '{self.prog} --help')") + "\n")
 
 
 class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -193,8 +193,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _fail(line: str, status: int) -> int:
-    print(" ".join(line.split()), file=sys.stderr)  # one line, whatever the message held
+    print(_one_line(line), file=sys.stderr)
     return status
+
+
+def _one_line(text: str) -> str:
+    """One printable line, whatever a message (or an argument quoted in it) held."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in " ".join(text.split()))
 
 
 if __name__ == "__main__":
