@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from uavfleet.argtypes import positive_float
 from uavfleet.core import UavfleetError
 from uavfleet.core.ports import free_ports
 
@@ -504,10 +505,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--faults", action="append", default=[], help="faults, comma-separated (see below)"
     )
-    parser.add_argument("--time-scale", type=float, default=3.0, help="vehicle s per wall s")
+    parser.add_argument(
+        "--time-scale", type=positive_float, default=3.0, help="vehicle s per wall s"
+    )
     parser.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
     parser.add_argument("--mission", default="", help="mission name (default demo-PID)")
-    parser.add_argument("--timeout-s", type=float, default=600.0, help="wall-clock bound")
+    parser.add_argument("--timeout-s", type=positive_float, default=600.0, help="wall-clock bound")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.epilog = "Faults" + __doc__.split("Faults", 1)[1] if __doc__ else None
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
