@@ -22,7 +22,8 @@ from pyproj import Transformer
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.grid import Cell
 from uavfleet.core.planning import distance_from
-from uavfleet.core.scenario import MAX_GRID_SIDE, Scenario, ScenarioError
+from uavfleet.core.scenario import MAX_GRID_SIDE as MAX_GRID_SIDE  # one limit, re-exported
+from uavfleet.core.scenario import Scenario, ScenarioError
 from uavfleet.geo.frame import GridFrame
 
 #: Largest grid side in metres; up to it grid distances stay within 0.5 m of the geodesic (4 mm

@@ -15,8 +15,9 @@ import contextlib
 import os
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from uavfleet.argtypes import (
     float_in,
@@ -33,6 +34,21 @@ from uavfleet.onboard.flightlog import to_json
 if TYPE_CHECKING:
     from uavfleet.onboard.runner import FlyOptions
     from uavfleet.onboard.settings import FlightSummary
+
+#: The flight group's numeric options: flag, type (checks the range), default, help.
+_FLIGHT_NUMBERS: tuple[tuple[str, Callable[[str], Any], float, str], ...] = (
+    ("--alt-m", positive_float, 20.0, "altitude of layer 0 above home, m"),
+    ("--alt-sep-m", non_negative_float, 3.0, "altitude step per vehicle id, m"),
+    ("--patience", non_negative_int, 5, "decisions without progress before the planner fallback"),
+    ("--reserve-pct", float_in(0.0, 100.0), 20.0, "battery to land with"),
+    ("--ready-timeout-s", positive_float, 30.0, "wait this long for a ready vehicle"),
+    ("--link-timeout-s", positive_float, 5.0, "vehicle silence that counts as link lost"),
+    ("--goto-timeout-s", positive_float, 60.0, "longest one-cell hop"),
+    ("--wait-s", non_negative_float, 0.5, "pause after a WAIT decision"),
+    ("--landing-s", non_negative_float, 20.0, "time a landing takes (battery budget)"),
+    ("--target-resend-s", positive_float, 1.0, "re-send a goto target this often"),
+    ("--seed", non_negative_int, 0, "seed of sampled decisions"),
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,49 +74,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     mesh.add_argument("--zenoh-config", help="Zenoh JSON5 config file, passed through")
     fl = parser.add_argument_group("flight")
-    fl.add_argument(
-        "--alt-m", type=positive_float, default=20.0, help="altitude of layer 0 above home, m"
-    )
-    fl.add_argument(
-        "--alt-sep-m", type=non_negative_float, default=3.0, help="altitude step per vehicle id"
-    )
-    fl.add_argument(
-        "--patience",
-        type=non_negative_int,
-        default=5,
-        help="decisions without progress before the planner fallback",
-    )
-    fl.add_argument(
-        "--reserve-pct", type=float_in(0.0, 100.0), default=20.0, help="battery to land with"
-    )
-    fl.add_argument(
-        "--ready-timeout-s", type=positive_float, default=30.0, help="wait for a ready vehicle"
-    )
-    fl.add_argument(
-        "--link-timeout-s",
-        type=positive_float,
-        default=5.0,
-        help="vehicle silence that counts as link lost",
-    )
-    fl.add_argument(
-        "--goto-timeout-s", type=positive_float, default=60.0, help="longest one-cell hop"
-    )
-    fl.add_argument(
-        "--wait-s", type=non_negative_float, default=0.5, help="pause after a WAIT decision"
-    )
-    fl.add_argument(
-        "--landing-s",
-        type=non_negative_float,
-        default=20.0,
-        help="time a landing takes (battery budget)",
-    )
-    fl.add_argument(
-        "--target-resend-s",
-        type=positive_float,
-        default=1.0,
-        help="re-send a goto target this often",
-    )
-    fl.add_argument("--seed", type=non_negative_int, default=0, help="seed of sampled decisions")
+    for flag, kind, default, text in _FLIGHT_NUMBERS:
+        fl.add_argument(flag, type=kind, default=default, help=text)
     fl.add_argument("--signing-key", help="MAVLink 2 signing key: 64 hex digits or a passphrase")
     fl.add_argument(
         "--source-system", type=int_in(1, 255), default=254, help="our MAVLink system id"
