@@ -193,6 +193,7 @@ def _run_daemon(args: list[str], where: str, line: str, scratch: Path) -> None:
             _, err = proc.communicate(timeout=30)
         finally:
             watchdog.cancel()
+            watchdog.join()  # no thread outlives the test
             if proc.poll() is None:
                 proc.kill()
                 proc.communicate()
