@@ -205,7 +205,7 @@ def test_the_robust_suite_flies_its_own_conditions(tmp_path):
     assert (row["comm"], row["comm_loss"], row["comm_delay"]) == ("per-agent", 0.1, 2)
     assert row["lose_uavs"] == 1 and len(row["lost_agents"]) == 1
     assert row["hidden_obstacles"] > 0 and row["coverage"] == 1.0
-    assert main([*argv, "--out", str(out), "--no-progress", "--comm", "shared"]) == 0
+    assert main([*argv, "--out", str(out), "--no-progress", "--comm", "shared", "--force"]) == 0
     assert _rows(out)[0]["comm"] == "shared"  # the command line wins
 
 
