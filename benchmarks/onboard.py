@@ -111,8 +111,8 @@ def part_decisions(n: int, policy20: Path | None) -> None:
 
 def part_demo(area: Path, policy: str, time_scale: float) -> None:
     from tests.e2e.sim_side import simulate
+    from uavfleet.demo.fleet import DemoConfig, run_demo
     from uavfleet.geo import Area
-    from uavfleet.onboard.demo import DemoConfig, run_demo
 
     a = Area.from_file(area)
     scenario = a.to_scenario(num_agents=3)

@@ -9,7 +9,7 @@ import json
 import pytest
 
 from tests.e2e.conftest import flight_policy
-from uavfleet.onboard.demo import DemoConfig, parse_faults, run_demo
+from uavfleet.demo.fleet import DemoConfig, parse_faults, run_demo
 from uavfleet.onboard.flightlog import read_flight_log
 
 pytestmark = [pytest.mark.e2e, pytest.mark.zenoh, pytest.mark.slow]

@@ -8,8 +8,8 @@ import pytest
 
 from tests.e2e.conftest import flight_policy
 from tests.e2e.sim_side import simulate
+from uavfleet.demo.fleet import DemoConfig, run_demo
 from uavfleet.geo import Area
-from uavfleet.onboard.demo import DemoConfig, run_demo
 
 pytestmark = [pytest.mark.e2e, pytest.mark.zenoh]
 

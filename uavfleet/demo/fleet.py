@@ -394,8 +394,8 @@ def _progress_line(t_s: float, coverage: float, logs: Sequence[Any], crashed: se
 
 def run_demo(cfg: DemoConfig) -> dict[str, Any]:
     """Fly the demo mission; returns the summary (also written to ``OUT/summary.json``)."""
+    from uavfleet.demo.report import mission_summary, read_vehicle_log, write_outputs
     from uavfleet.geo import Area
-    from uavfleet.onboard.report import mission_summary, read_vehicle_log, write_outputs
 
     area = Area.from_file(cfg.area)
     if not 1 <= cfg.uavs <= MAX_UAVS:
@@ -452,7 +452,7 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
             if cfg.progress and now - last_print >= 1.0:
                 last_print = now
                 logs = [read_vehicle_log(fleet.flight_log(i), i) for i in range(cfg.uavs)]
-                from uavfleet.onboard.report import coverage_of
+                from uavfleet.demo.report import coverage_of
 
                 line = _progress_line(
                     elapsed * cfg.time_scale, coverage_of(logs, area.obstacles), logs, fleet.crashed

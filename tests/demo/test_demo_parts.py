@@ -3,10 +3,10 @@ import json
 import pytest
 
 from tests.onboard.conftest import write_area
+from uavfleet.demo.fleet import DemoError, Fault, parse_faults
+from uavfleet.demo.report import mission_summary, read_vehicle_log, write_outputs
 from uavfleet.geo import Area
-from uavfleet.onboard.demo import DemoError, Fault, parse_faults
 from uavfleet.onboard.flightlog import FlightLog
-from uavfleet.onboard.report import mission_summary, read_vehicle_log, write_outputs
 
 
 def test_faults_parse_and_bad_ones_name_the_forms():
