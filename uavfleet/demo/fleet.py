@@ -33,16 +33,17 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import IO, Any
 
+from uavfleet import policies
 from uavfleet.argtypes import positive_float
 from uavfleet.core import UavfleetError
 from uavfleet.core.ports import free_ports
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_AREA = REPO_ROOT / "examples" / "areas" / "demo-field.json"
-DEFAULT_POLICY = REPO_ROOT / "policies" / "paper-20x20"
+#: Package data (a link to examples/areas/ in the repository), so an installed wheel finds it.
+DEFAULT_AREA = Path(str(resources.files("uavfleet.demo") / "areas" / "demo-field.json"))
 MAX_UAVS = 16
 
 
@@ -187,7 +188,7 @@ def _wait_for_line(proc: Proc, needle: str, timeout_s: float) -> None:
 class DemoConfig:
     uavs: int = 3
     area: Path = DEFAULT_AREA
-    policy: str = str(DEFAULT_POLICY)
+    policy: str = policies.DEFAULT
     faults: list[Fault] = field(default_factory=list)
     time_scale: float = 3.0
     out: Path = Path("out/demo")
@@ -500,7 +501,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--policy",
         default=None,
-        help="policy folder or baseline:NAME (default policies/paper-20x20, else baseline:greedy)",
+        help=(
+            "policy folder, packaged policy name or baseline:NAME "
+            f"(default the packaged {policies.DEFAULT}, else baseline:greedy)"
+        ),
     )
     parser.add_argument(
         "--faults", action="append", default=[], help="faults, comma-separated (see below)"
@@ -519,12 +523,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     policy = args.policy
     if policy is None:
-        if (DEFAULT_POLICY / "policy.pt").exists():
-            policy = str(DEFAULT_POLICY)
+        # The packaged folder itself, so the summary says which copy flew.
+        shipped = policies.find(policies.DEFAULT)
+        if shipped is not None and (shipped / "policy.pt").exists():
+            policy = str(shipped)
         else:
             policy = "baseline:greedy"
             print(
-                f"demo: no shipped policy at {DEFAULT_POLICY}; flying baseline:greedy",
+                f"demo: no packaged policy {policies.DEFAULT}; flying baseline:greedy",
                 file=sys.stderr,
             )
     cfg = DemoConfig(

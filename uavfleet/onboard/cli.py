@@ -62,7 +62,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mission", required=True, help="mission name (the mesh key space)")
     parser.add_argument("--area", required=True, help="area file (origin JSON or GeoJSON)")
     parser.add_argument(
-        "--policy", required=True, help="policy folder (policy.pt + card.json) or baseline:NAME"
+        "--policy",
+        required=True,
+        help="policy folder (policy.pt + card.json), packaged policy name (paper-20x20) or "
+        "baseline:NAME",
     )
     mesh = parser.add_argument_group("mesh")
     mesh.add_argument("--listen", action="append", default=[], help="Zenoh endpoint to listen on")

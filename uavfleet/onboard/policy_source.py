@@ -1,8 +1,10 @@
-"""Where the agent's policy comes from: a shipped policy folder, or a baseline by name.
+"""Where the agent's policy comes from: a policy folder, a packaged policy, or a baseline by name.
 
-``--policy policies/paper-20x20`` loads the TorchScript policy through the runtime (which checks
-its card); ``--policy baseline:greedy`` uses a classical baseline (for testing and operations:
-it flies any grid size).
+``--policy policies/paper-20x20`` loads the TorchScript policy in that folder through the runtime
+(which checks its card); ``--policy paper-20x20`` loads the policy of that name that ships inside
+the package (:mod:`uavfleet.policies`), so an installed wheel needs no repository; an existing
+folder wins over a packaged name. ``--policy baseline:greedy`` uses a classical baseline (for
+testing and operations: it flies any grid size).
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from uavfleet import policies
 from uavfleet.core import Policy, UavfleetError
 
 BASELINE_PREFIX = "baseline:"
@@ -36,10 +39,15 @@ def load_policy(spec: str) -> LoadedPolicy:
         return LoadedPolicy(policy, f"baseline:{policy.name}", None, "baseline")
     path = Path(spec)
     if not path.is_dir():
-        raise UavfleetError(
-            f"policy {spec!r}: no such folder; give a policy folder (policies/NAME with "
-            "policy.pt and card.json) or baseline:NAME (e.g. baseline:greedy)"
-        )
+        packaged = policies.find(spec)
+        if packaged is None:
+            raise UavfleetError(
+                f"policy {spec!r}: no such folder or packaged policy; give a policy folder "
+                "(with policy.pt and card.json), a packaged policy "
+                f"({', '.join(policies.names()) or 'none installed'}) or baseline:NAME "
+                "(e.g. baseline:greedy)"
+            )
+        path = packaged
     from uavfleet.onboard.runtime import PolicyRuntime
 
     runtime = PolicyRuntime.load(path)
