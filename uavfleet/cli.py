@@ -17,6 +17,7 @@ from typing import Any, NoReturn
 
 from uavfleet import __version__
 from uavfleet.core.errors import UavfleetError
+from uavfleet.extras import missing_extra_hint, require
 
 #: command -> (module, one-line help, one example). Every example runs as written from the
 #: repository root (tests/test_cli_docs.py runs or parses each one).
@@ -170,12 +171,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     split = next((i for i, a in enumerate(argv) if a in COMMANDS), len(argv))
     try:
         top_args = _top_parser().parse_args([*argv[:split], *argv[split : split + 1]])
+        require(top_args.command)  # a missing extra is named before anything is written
         parser, module = command_parser(top_args.command)
         args = parser.parse_args(argv[split + 1 :], namespace=top_args)
         configure_logging(args.log_level, args.log_json)
         return int(module.run(args) or 0)
     except SystemExit as exc:  # --help, --version, or a usage error (already printed)
         return exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 2
+    except ModuleNotFoundError as exc:  # an install without the extra this command needs
+        hint = missing_extra_hint(top_args.command, exc)
+        return _internal_error(exc) if hint is None else _fail(f"error: {hint}", 2)
     except UavfleetError as exc:
         return _fail(f"error: {exc}", 2)
     except OSError as exc:  # a file or folder the user named: unreadable, missing, in the way
@@ -184,12 +189,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         return _fail("interrupted", 130)
     except Exception as exc:
-        log.debug("internal error", exc_info=True)
-        return _fail(
-            f"internal error (a bug in uavfleet, please report it): {type(exc).__name__}: "
-            f"{exc}; rerun with --log-level debug for the traceback",
-            EXIT_INTERNAL,
-        )
+        return _internal_error(exc)
+
+
+def _internal_error(exc: BaseException) -> int:
+    log.debug("internal error", exc_info=exc)
+    return _fail(
+        f"internal error (a bug in uavfleet, please report it): {type(exc).__name__}: "
+        f"{exc}; rerun with --log-level debug for the traceback",
+        EXIT_INTERNAL,
+    )
 
 
 def _fail(line: str, status: int) -> int:
