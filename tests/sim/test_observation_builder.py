@@ -184,12 +184,12 @@ def test_fill_observations_refuses_buffers_and_maps_that_do_not_fit():
     e, n, h, w = 2, 3, 4, 5
     obstacles = np.zeros((e, h * w), bool)
     cells, phases, base = np.zeros((e, n), np.int64), np.zeros((e, n), np.int64), np.zeros(e, int)
-    out = np.empty((e, n, 7, h, w), np.float32)
+    out = np.zeros((e, n, 7, h, w), np.float32)
     two = np.zeros((e, 2, h * w), bool)  # two map copies for three agents
     with pytest.raises(ValueError, match="2 map copies for 3 agents"):
         fill_observations(out, obstacles, two, two.astype(np.int32), cells, phases, base)
     one = np.zeros((e, 1, h * w), bool)
-    strided = np.empty((e, n, 9, h, w), np.float32)[:, :, :7]
+    strided = np.zeros((e, n, 9, h, w), np.float32)[:, :, :7]
     with pytest.raises(ValueError, match="C-contiguous"):
         fill_observations(strided, obstacles, one, one.astype(np.int32), cells, phases, base)
     with pytest.raises(TypeError, match="float32 or uint8"):
