@@ -4,7 +4,8 @@ Flight code: imports numpy, pyproj and :mod:`uavfleet.core` only (never ``sim`` 
 See docs/geo.md for the area file forms and the conventions.
 """
 
-from uavfleet.geo.area import MAX_EXTENT_M, MAX_GRID_SIDE, Area, AreaError
+from uavfleet.geo.area import Area
+from uavfleet.geo.errors import MAX_EXTENT_M, MAX_GRID_SIDE, AreaError
 from uavfleet.geo.frame import GridFrame
 from uavfleet.geo.polygon import points_in_any, points_in_polygon
 from uavfleet.geo.schema import camera_cell_size_m, load_area

@@ -19,35 +19,12 @@ import numpy as np
 import numpy.typing as npt
 from pyproj import Transformer
 
-from uavfleet.core.errors import UavfleetError
 from uavfleet.core.grid import Cell
 from uavfleet.core.planning import distance_from
 from uavfleet.core.scenario import MAX_GRID_SIDE as MAX_GRID_SIDE  # one limit, re-exported
 from uavfleet.core.scenario import Scenario, ScenarioError
+from uavfleet.geo.errors import AreaError, check_grid_size, finite, integer, positive
 from uavfleet.geo.frame import GridFrame
-
-#: Largest grid side in metres; up to it grid distances stay within 0.5 m of the geodesic (4 mm
-#: at 10 km, see docs/geo.md), and a cell size in the wrong unit is caught.
-MAX_EXTENT_M = 50_000.0
-
-
-class AreaError(UavfleetError, ValueError):
-    """An area definition that cannot be used, with the reason in the message."""
-
-
-def _finite(value: Any, what: str, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise AreaError(f"{where}: {what} must be a number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise AreaError(f"{where}: {what} must be finite, got {value!r}")
-    return number
-
-
-def _count(value: Any, what: str, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise AreaError(f"{where}: {what} must be an integer, got {value!r}")
-    return int(value)
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,28 +54,24 @@ class Area:
         if not isinstance(self.name, str) or not self.name:
             raise AreaError(f"area name must be a non-empty string, got {self.name!r}")
         where = f"area {self.name!r}"
-        lat = _finite(self.origin_lat_deg, "origin latitude", where)
-        lon = _finite(self.origin_lon_deg, "origin longitude", where)
+        lat = finite(self.origin_lat_deg, "origin latitude", where)
+        lon = finite(self.origin_lon_deg, "origin longitude", where)
         if not -90.0 < lat < 90.0:
             raise AreaError(
                 f"{where}: origin latitude must be strictly between -90 and 90, got {lat}"
             )
         if not -180.0 <= lon <= 180.0:
             raise AreaError(f"{where}: origin longitude must be in [-180, 180], got {lon}")
-        size = _finite(self.cell_size_m, "cell_size_m", where)
-        if size <= 0:
-            raise AreaError(f"{where}: cell_size_m must be positive, got {size}")
-        rows = _count(self.rows, "rows", where)
-        cols = _count(self.cols, "cols", where)
+        size = positive(self.cell_size_m, "cell_size_m", where)
+        rows = integer(self.rows, "rows", where)
+        cols = integer(self.cols, "cols", where)
         if rows < 1 or cols < 1:
             raise AreaError(f"{where}: rows and cols must be positive, got {rows}x{cols}")
         check_grid_size(rows, cols, size, where)
-        heading = _finite(self.heading_deg, "heading_deg", where) % 360.0
+        heading = finite(self.heading_deg, "heading_deg", where) % 360.0
         altitude = self.altitude_m
         if altitude is not None:
-            altitude = _finite(altitude, "altitude_m", where)
-            if altitude <= 0:
-                raise AreaError(f"{where}: altitude_m must be positive, got {altitude}")
+            altitude = positive(altitude, "altitude_m", where)
         try:
             obstacles = np.array(self.obstacles, dtype=bool)  # a private copy, then read-only
         except (TypeError, ValueError):
@@ -370,19 +343,3 @@ class Area:
             )
         except ScenarioError as exc:
             raise AreaError(str(exc)) from None
-
-
-def check_grid_size(rows: int, cols: int, cell_size_m: float, where: str) -> None:
-    """Raise :class:`AreaError` for a grid over :data:`MAX_GRID_SIDE` cells or
-    :data:`MAX_EXTENT_M` metres a side."""
-    if rows > MAX_GRID_SIDE or cols > MAX_GRID_SIDE:
-        raise AreaError(
-            f"{where}: the grid would be {rows}x{cols} cells of {cell_size_m:g} m, over the "
-            f"{MAX_GRID_SIDE}x{MAX_GRID_SIDE} limit; use larger cells or split the area"
-        )
-    extent = max(rows, cols) * cell_size_m
-    if extent > MAX_EXTENT_M:
-        raise AreaError(
-            f"{where}: the grid would span {extent / 1000:.1f} km, over the "
-            f"{MAX_EXTENT_M / 1000:g} km limit of the local projection; check the cell size unit"
-        )

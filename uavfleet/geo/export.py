@@ -16,7 +16,7 @@ import numpy.typing as npt
 if TYPE_CHECKING:
     from uavfleet.geo.area import Area
 
-from uavfleet.geo.area import AreaError
+from uavfleet.geo.errors import AreaError
 
 #: tab10, so figures from sim.render and maps from here tell agents apart the same way.
 PALETTE = (

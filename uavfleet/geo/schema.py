@@ -32,7 +32,16 @@ import numpy.typing as npt
 from uavfleet.core.grid import Cell
 from uavfleet.core.planning import distance_from
 from uavfleet.core.scenario import FREE_CHAR, OBSTACLE_CHAR
-from uavfleet.geo.area import Area, AreaError, _count, _finite, check_grid_size
+from uavfleet.geo.area import Area
+from uavfleet.geo.errors import (
+    AreaError,
+    check_grid_size,
+    check_latlon,
+    finite,
+    integer,
+    latlon_pair,
+    positive,
+)
 from uavfleet.geo.frame import GridFrame
 from uavfleet.geo.polygon import points_in_any
 
@@ -74,10 +83,10 @@ def camera_cell_size_m(
     """The largest square cell that fits a nadir camera's ground footprint at ``altitude_m``:
     ``min(2 h tan(hfov / 2), 2 h tan(vfov / 2))``, shrunk by ``overlap`` (a fraction in [0, 1))."""
     where = "camera"
-    hfov = _finite(hfov_deg, "hfov_deg", where)
-    vfov = _finite(vfov_deg, "vfov_deg", where)
-    alt = _finite(altitude_m, "altitude_m", where)
-    lap = _finite(overlap, "overlap", where)
+    hfov = finite(hfov_deg, "hfov_deg", where)
+    vfov = finite(vfov_deg, "vfov_deg", where)
+    alt = finite(altitude_m, "altitude_m", where)
+    lap = finite(overlap, "overlap", where)
     for label, fov in (("hfov_deg", hfov), ("vfov_deg", vfov)):
         if not 0.0 < fov < 180.0:
             raise AreaError(f"{where}: {label} must be between 0 and 180 degrees, got {fov}")
@@ -94,10 +103,7 @@ def _cell_size(cell_size_m: Any, camera: Any, where: str) -> tuple[float, float 
     if cell_size_m is not None and camera is not None:
         raise AreaError(f"{where}: give either cell_size_m or camera, not both")
     if cell_size_m is not None:
-        size = _finite(cell_size_m, "cell_size_m", where)
-        if size <= 0:
-            raise AreaError(f"{where}: cell_size_m must be positive, got {size}")
-        return size, None
+        return positive(cell_size_m, "cell_size_m", where), None
     if camera is None:
         raise AreaError(
             f"{where}: missing the cell size: give cell_size_m, or camera "
@@ -121,23 +127,6 @@ def _cell_size(cell_size_m: Any, camera: Any, where: str) -> tuple[float, float 
 
 
 # --------------------------------------------------------------------------- origin form
-
-
-def _latlon(value: Any, what: str, where: str) -> tuple[float, float]:
-    if not isinstance(value, list | tuple) or len(value) != 2:
-        raise AreaError(f"{where}: {what} must be [lat_deg, lon_deg], got {value!r}")
-    lat = _finite(value[0], f"{what} latitude", where)
-    lon = _finite(value[1], f"{what} longitude", where)
-    _check_latlon(lat, lon, what, where)
-    return lat, lon
-
-
-def _check_latlon(lat: float, lon: float, what: str, where: str) -> None:
-    if not -90.0 <= lat <= 90.0 or not -180.0 <= lon <= 180.0:
-        raise AreaError(
-            f"{where}: {what} ({lat}, {lon}) is not a latitude in [-90, 90] and a longitude in "
-            "[-180, 180] (GeoJSON positions are [lon, lat]; origin-form ones are lat first)"
-        )
 
 
 def _obstacle_rows(value: Any, rows: int, cols: int, where: str) -> npt.NDArray[np.bool_]:
@@ -182,19 +171,19 @@ def area_from_dict(data: Mapping[str, Any], default_name: str = "area") -> Area:
             f'{where}: origin must be {{"lat_deg": .., "lon_deg": ..}} (the grid\'s north-west '
             f"corner), got {origin!r}"
         )
-    lat = _finite(origin["lat_deg"], "origin lat_deg", where)
-    lon = _finite(origin["lon_deg"], "origin lon_deg", where)
+    lat = finite(origin["lat_deg"], "origin lat_deg", where)
+    lon = finite(origin["lon_deg"], "origin lon_deg", where)
     size, altitude = _cell_size(data.get("cell_size_m"), data.get("camera"), where)
     if "altitude_m" in data:
         if altitude is not None:
             raise AreaError(f"{where}: give the altitude once, in camera.altitude_m")
-        altitude = _finite(data["altitude_m"], "altitude_m", where)
-    rows = _count(data["rows"], "rows", where)
-    cols = _count(data["cols"], "cols", where)
+        altitude = finite(data["altitude_m"], "altitude_m", where)
+    rows = integer(data["rows"], "rows", where)
+    cols = integer(data["cols"], "cols", where)
     if rows < 1 or cols < 1:
         raise AreaError(f"{where}: rows and cols must be positive, got {rows}x{cols}")
     check_grid_size(rows, cols, size, where)
-    heading = _finite(data.get("heading_deg", 0.0), "heading_deg", where)
+    heading = finite(data.get("heading_deg", 0.0), "heading_deg", where)
     if "obstacles" in data:
         obstacles = _obstacle_rows(data["obstacles"], rows, cols, where)
     else:
@@ -212,7 +201,7 @@ def area_from_dict(data: Mapping[str, Any], default_name: str = "area") -> Area:
             raise AreaError(f"{where}: base must be [row, col] integers, got {raw!r}")
         base = Cell(raw[0], raw[1])
     else:
-        point = _latlon(data["base_latlon"], "base_latlon", where)
+        point = latlon_pair(data["base_latlon"], "base_latlon", where)
         base = _locate_base(GridFrame(lat, lon, size, heading), point, rows, cols, where)
     return Area(lat, lon, size, rows, cols, heading, obstacles, base, name, altitude)
 
@@ -308,9 +297,9 @@ def _features(data: Any) -> list[tuple[Mapping[str, Any], Mapping[str, Any]]]:
 def _position(value: Any, where: str) -> tuple[float, float]:
     if not isinstance(value, list | tuple) or len(value) < 2:
         raise AreaError(f"{where}: a position must be [lon, lat], got {value!r}")
-    lon = _finite(value[0], "longitude", where)
-    lat = _finite(value[1], "latitude", where)
-    _check_latlon(lat, lon, "position", where)
+    lon = finite(value[0], "longitude", where)
+    lat = finite(value[1], "latitude", where)
+    check_latlon(lat, lon, "position", where)
     return lon, lat
 
 
@@ -446,9 +435,9 @@ def area_from_geojson(
     size, altitude = _cell_size(cell_size_m, camera, where)
     if heading_deg is None:
         heading_deg = props.get("heading_deg", 0.0)
-    heading = _finite(heading_deg, "heading_deg", where) % 360.0
+    heading = finite(heading_deg, "heading_deg", where) % 360.0
     if base_latlon is not None:
-        base_point = _latlon(list(base_latlon), "base_latlon", where)
+        base_point = latlon_pair(list(base_latlon), "base_latlon", where)
     elif len(bases) == 1:
         base_point = bases[0]
     else:
