@@ -15,7 +15,7 @@ import time
 import numpy as np
 from pyproj import Geod
 
-from uavfleet.geo import Area
+from uavfleet.geo import Area, area_geojson
 
 GEOD = Geod(ellps="WGS84")
 
@@ -75,14 +75,14 @@ def main() -> None:
     backward = best_of(lambda: area.latlons_to_cells(latlon))
     one_fwd = best_of(lambda: [area.cell_to_latlon((r, c)) for r, c in cells[:1000]]) / 1000
     one_back = best_of(lambda: [area.latlon_to_cell(la, lo) for la, lo in latlon[:1000]]) / 1000
-    export = best_of(area.to_geojson, repeat=2)
+    export = best_of(lambda: area_geojson(area), repeat=2)
     print(f"first Area + Transformer: {build * 1e3:.1f} ms")
     print(f"cells_to_latlon, 65536 cells: {forward * 1e3:.1f} ms")
     print(f"latlons_to_cells, 65536 points: {backward * 1e3:.1f} ms")
     print(
         f"cell_to_latlon, one cell: {one_fwd * 1e6:.0f} us; latlon_to_cell: {one_back * 1e6:.0f} us"
     )
-    print(f"to_geojson, 256x256 cells: {export:.2f} s")
+    print(f"area_geojson, 256x256 cells: {export:.2f} s")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from uavfleet.core import Scenario, distance_from
-from uavfleet.geo import Area, AreaError
+from uavfleet.geo import Area, AreaError, area_geojson, cells_geojson
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "areas"
 
@@ -98,9 +98,9 @@ def test_to_scenario_errors():
 @pytest.mark.parametrize(
     ("heading", "lon"), [(0.0, -0.12), (20.0, -0.12), (0.0, 179.9995), (200.0, -179.9995)]
 )
-def test_to_geojson_cells_sit_on_the_grid(heading, lon):
+def test_area_geojson_cells_sit_on_the_grid(heading, lon):
     area = paddock(heading, lon=lon)
-    data = json.loads(json.dumps(area.to_geojson()))  # plain JSON types only
+    data = json.loads(json.dumps(area_geojson(area)))  # plain JSON types only
     assert data["type"] == "FeatureCollection"
     roles = [f["properties"]["role"] for f in data["features"]]
     assert roles == ["grid"] + ["cell"] * 35 + ["base"]
@@ -130,7 +130,7 @@ def test_cells_geojson_colours_cells_by_owner_and_draws_tracks():
     owner[4, 0:3] = 0
     owner[0:4, 0] = 1
     tracks = [[(4, 0), (4, 1), (4, 2)], [(4, 0), (3, 0), (2, 0), (1, 0), (0, 0)], [(4, 0)]]
-    data = json.loads(json.dumps(area.cells_geojson(owner, tracks)))
+    data = json.loads(json.dumps(cells_geojson(area, owner, tracks)))
     cells = {
         (f["properties"]["row"], f["properties"]["col"]): f["properties"]
         for f in data["features"]
@@ -145,7 +145,7 @@ def test_cells_geojson_colours_cells_by_owner_and_draws_tracks():
     assert len(lines[1]["geometry"]["coordinates"]) == 5
     first = lines[0]["geometry"]["coordinates"][1]
     assert area.latlon_to_cell(first[1], first[0]) == (4, 1)
-    by_agent = area.cells_geojson(owner[:5, :7], {2: [(0, 0), (0, 1)]})
+    by_agent = cells_geojson(area, owner[:5, :7], {2: [(0, 0), (0, 1)]})
     assert [
         f["properties"]["agent"] for f in by_agent["features"] if f["properties"]["role"] == "track"
     ] == [2]
@@ -154,8 +154,8 @@ def test_cells_geojson_colours_cells_by_owner_and_draws_tracks():
 def test_cells_geojson_errors():
     area = paddock()
     with pytest.raises(AreaError, match="smaller than the 5x7 grid"):
-        area.cells_geojson(np.zeros((5, 6), dtype=int))
+        cells_geojson(area, np.zeros((5, 6), dtype=int))
     with pytest.raises(AreaError, match="integer"):
-        area.cells_geojson(np.zeros((5, 7)))
+        cells_geojson(area, np.zeros((5, 7)))
     with pytest.raises(AreaError, match="off the 5x7 grid"):
-        area.cells_geojson(np.zeros((5, 7), dtype=int), [[(0, 0), (0, 7)]])
+        cells_geojson(area, np.zeros((5, 7), dtype=int), [[(0, 0), (0, 7)]])

@@ -9,7 +9,7 @@ import pytest
 
 from tests.geo.helpers import GEOD, offset
 from uavfleet.core import Cell
-from uavfleet.geo import Area, AreaError
+from uavfleet.geo import Area, AreaError, area_geojson
 
 ROWS, COLS = 8, 11  # non-square on purpose: a swapped axis shows up as an off-grid cell
 LATITUDES = [0.0, 45.0, 60.0, 78.0, -78.0]
@@ -177,6 +177,6 @@ def test_one_transformer_is_built_and_reused(monkeypatch):
     assert not built  # lazily, on first use
     for cell in all_cells(area):
         area.latlon_to_cell(*area.cell_to_latlon(tuple(cell)))
-    area.to_geojson()
+    area_geojson(area)
     assert len(built) == 1
     assert area.transformer is area.transformer

@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 # The tracks figure and the GeoJSON colour vehicles alike: one palette, kept by the geo export.
-from uavfleet.geo.export import PALETTE
+from uavfleet.geo.export import PALETTE, cells_geojson
 from uavfleet.onboard.flightlog import read_flight_log
 
 
@@ -248,6 +248,6 @@ def write_outputs(
     save_tracks_figure(
         paths["png"], area, owner, tracks, title=f"{area.name}: coverage {cov:.0%} by vehicle"
     )
-    geo = area.cells_geojson(owner.astype(np.int64), tracks)
+    geo = cells_geojson(area, owner.astype(np.int64), tracks)
     paths["geojson"].write_text(json.dumps(geo) + "\n")
     return paths

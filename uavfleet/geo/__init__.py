@@ -6,6 +6,7 @@ See docs/geo.md for the area file forms and the conventions.
 
 from uavfleet.geo.area import Area
 from uavfleet.geo.errors import MAX_EXTENT_M, MAX_GRID_SIDE, AreaError
+from uavfleet.geo.export import area_geojson, cells_geojson
 from uavfleet.geo.frame import GridFrame
 from uavfleet.geo.polygon import points_in_any, points_in_polygon
 from uavfleet.geo.schema import camera_cell_size_m, load_area
@@ -16,7 +17,9 @@ __all__ = [
     "Area",
     "AreaError",
     "GridFrame",
+    "area_geojson",
     "camera_cell_size_m",
+    "cells_geojson",
     "load_area",
     "points_in_any",
     "points_in_polygon",

@@ -199,26 +199,6 @@ class Area:
 
         return schema.area_to_dict(self)
 
-    def to_geojson(self) -> dict[str, Any]:
-        """A FeatureCollection: the grid outline, every cell as a polygon (properties ``row``,
-        ``col``, ``obstacle``) and the base point, for QGIS or geojson.io."""
-        from uavfleet.geo import export
-
-        return export.area_geojson(self)
-
-    def cells_geojson(
-        self,
-        owner: npt.ArrayLike,
-        tracks: Sequence[Sequence[tuple[int, int]]]
-        | Mapping[int, Sequence[tuple[int, int]]]
-        | None = None,
-    ) -> dict[str, Any]:
-        """Cells coloured by ``owner int [rows, cols]`` (the agent that covered each cell, < 0 for
-        none; a padded larger array is cropped), plus each agent's track as a line of cells."""
-        from uavfleet.geo import export
-
-        return export.cells_geojson(self, owner, tracks)
-
     # ------------------------------------------------------------------ geometry
 
     @property

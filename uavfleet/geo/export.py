@@ -8,14 +8,12 @@ may run a little past +-180) so each cell stays one small polygon.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-if TYPE_CHECKING:
-    from uavfleet.geo.area import Area
-
+from uavfleet.geo.area import Area
 from uavfleet.geo.errors import AreaError
 
 #: tab10, so figures from sim.render and maps from here tell agents apart the same way.
@@ -32,6 +30,8 @@ PALETTE = (
     "#17becf",
 )
 OBSTACLE_FILL = "#444444"
+#: Each agent's flown cells, as a list per agent or a dict agent -> cells.
+Tracks = Sequence[Sequence[tuple[int, int]]] | Mapping[int, Sequence[tuple[int, int]]]
 _DECIMALS = 8  # about 1 mm
 
 
@@ -119,6 +119,8 @@ def _cells(area: Area, owner: npt.NDArray[np.int64] | None) -> list[dict[str, An
 
 
 def area_geojson(area: Area) -> dict[str, Any]:
+    """A FeatureCollection: the grid outline, every cell as a polygon (properties ``row``,
+    ``col``, ``obstacle``) and the base point, for QGIS or geojson.io."""
     return {
         "type": "FeatureCollection",
         "features": [_outline(area), *_cells(area, None), _base(area)],
@@ -152,8 +154,11 @@ def _track_feature(area: Area, agent: int, cells: Sequence[tuple[int, int]]) -> 
 def cells_geojson(
     area: Area,
     owner: npt.ArrayLike,
-    tracks: Sequence[Sequence[tuple[int, int]]] | Mapping[int, Sequence[tuple[int, int]]] | None,
+    tracks: Tracks | None = None,
 ) -> dict[str, Any]:
+    """Cells coloured by ``owner int [rows, cols]`` (the agent that covered each cell, < 0 for
+    none; a padded larger array is cropped), plus each agent's track as a line of cells: a list
+    of cells per agent, or a dict agent -> cells."""
     owner_arr = np.asarray(owner)
     if owner_arr.ndim != 2 or not np.issubdtype(owner_arr.dtype, np.integer):
         raise AreaError(f"area {area.name!r}: owner must be an integer [rows, cols] array")
