@@ -112,9 +112,9 @@ def part_decisions(n: int, policy20: Path | None) -> None:
 def part_demo(area: Path, policy: str, time_scale: float) -> None:
     from tests.e2e.sim_side import simulate
     from uavfleet.demo.fleet import DemoConfig, run_demo
-    from uavfleet.geo import Area
+    from uavfleet.geo import load_area
 
-    a = Area.from_file(area)
+    a = load_area(area)
     scenario = a.to_scenario(num_agents=3)
     sim_metrics = simulate(scenario, policy)
     with tempfile.TemporaryDirectory() as tmp:

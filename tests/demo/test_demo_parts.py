@@ -5,7 +5,7 @@ import pytest
 from tests.onboard.conftest import write_area
 from uavfleet.demo.fleet import DemoError, Fault, parse_faults
 from uavfleet.demo.report import mission_summary, read_vehicle_log, write_outputs
-from uavfleet.geo import Area
+from uavfleet.geo import load_area
 from uavfleet.onboard.flightlog import FlightLog
 
 
@@ -40,7 +40,7 @@ def fake_mission(tmp_path, area):
 
 
 def test_summary_counts_first_coverage_overlap_and_returns(tmp_path):
-    area = Area.from_file(write_area(tmp_path / "a.json", ["...", "..#"], (1, 0)))
+    area = load_area(write_area(tmp_path / "a.json", ["...", "..#"], (1, 0)))
     logs = fake_mission(tmp_path, area)
     s = mission_summary(logs, area.obstacles, time_scale=4.0)
     assert s["coverage"] == 1.0 and s["free_cells"] == 5

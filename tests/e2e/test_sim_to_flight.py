@@ -9,14 +9,14 @@ import pytest
 from tests.e2e.conftest import flight_policy
 from tests.e2e.sim_side import simulate
 from uavfleet.demo.fleet import DemoConfig, run_demo
-from uavfleet.geo import Area
+from uavfleet.geo import load_area
 
 pytestmark = [pytest.mark.e2e, pytest.mark.zenoh]
 
 
 async def test_same_scenario_same_policy_covers_fully_in_sim_and_in_flight(field_5x6, tmp_path):
     policy = flight_policy()
-    area = Area.from_file(field_5x6)
+    area = load_area(field_5x6)
     scenario = area.to_scenario(num_agents=3)
     in_sim = simulate(scenario, policy)
     cfg = DemoConfig(

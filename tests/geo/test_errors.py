@@ -11,7 +11,14 @@ import pytest
 
 from tests.geo.helpers import offset
 from uavfleet.core import UavfleetError
-from uavfleet.geo import Area, AreaError
+from uavfleet.geo import (
+    Area,
+    AreaError,
+    area_from_dict,
+    area_from_geojson,
+    area_to_dict,
+    load_area,
+)
 
 GOOD = {
     "name": "paddock",
@@ -36,7 +43,7 @@ def with_(**changes):
 
 
 def test_the_good_example_loads():
-    area = Area.from_dict(GOOD)
+    area = area_from_dict(GOOD)
     assert area.shape == (3, 4) and area.obstacles[1, 1] and area.free_cells == 11
 
 
@@ -97,22 +104,22 @@ def test_the_good_example_loads():
 )
 def test_bad_origin_form(changes, message):
     with pytest.raises(AreaError, match=message):
-        Area.from_dict(with_(**changes))
+        area_from_dict(with_(**changes))
 
 
 def test_area_errors_are_user_errors():
     assert issubclass(AreaError, UavfleetError)
     with pytest.raises(AreaError, match="must be a JSON object"):
-        Area.from_dict([1, 2])  # type: ignore[arg-type]
+        area_from_dict([1, 2])  # type: ignore[arg-type]
 
 
 def test_a_base_point_outside_the_grid():
     with pytest.raises(AreaError, match=r"base point \[51.6, -0.12\] is outside the 3x4 grid"):
-        Area.from_dict(with_(base=None, base_latlon=[51.6, -0.12]))
+        area_from_dict(with_(base=None, base_latlon=[51.6, -0.12]))
 
 
 def test_the_area_is_immutable():
-    area = Area.from_dict(GOOD)
+    area = area_from_dict(GOOD)
     with pytest.raises(AttributeError):
         area.rows = 5  # type: ignore[misc]
     with pytest.raises(ValueError, match="read-only"):
@@ -120,10 +127,10 @@ def test_the_area_is_immutable():
 
 
 def test_pickled_and_copied_areas_stay_valid_and_read_only():
-    area = Area.from_dict(GOOD)
+    area = area_from_dict(GOOD)
     area.cell_to_latlon((0, 0))  # builds the Transformer
     for other in (pickle.loads(pickle.dumps(area)), copy.deepcopy(area)):
-        assert other.to_dict() == area.to_dict()
+        assert area_to_dict(other) == area_to_dict(area)
         assert not other.obstacles.flags.writeable
         assert other.cell_to_latlon((2, 3)) == area.cell_to_latlon((2, 3))
 
@@ -209,7 +216,7 @@ def test_bad_geojson(data, message):
         if isinstance(feature, dict) and feature.get("geometry", {}).get("type") == "Polygon":
             feature["properties"].setdefault("cell_size_m", 10)
     with pytest.raises(AreaError, match=message):
-        Area.from_geojson(data)
+        area_from_geojson(data)
 
 
 def test_a_base_outside_the_polygon_but_inside_the_grid():
@@ -219,7 +226,7 @@ def test_a_base_outside_the_polygon_but_inside_the_grid():
     ]
     far_corner = point(*offset(*ORIGIN, 35, -35), role="base")
     with pytest.raises(AreaError, match="whose centre is outside the area polygon"):
-        Area.from_geojson(collection(poly([triangle]), far_corner), cell_size_m=10)
+        area_from_geojson(collection(poly([triangle]), far_corner), cell_size_m=10)
 
 
 # --------------------------------------------------------------------------- files
@@ -227,20 +234,20 @@ def test_a_base_outside_the_polygon_but_inside_the_grid():
 
 def test_file_errors_name_the_file(tmp_path):
     with pytest.raises(AreaError, match=r"cannot read area file .*missing\.json"):
-        Area.from_file(tmp_path / "missing.json")
+        load_area(tmp_path / "missing.json")
     broken = tmp_path / "broken.json"
     broken.write_text('{"origin": ')
     with pytest.raises(AreaError, match=r"broken.json: not valid JSON"):
-        Area.from_file(broken)
+        load_area(broken)
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(with_(rows=None)))
     with pytest.raises(AreaError, match=r"bad.json: area 'paddock': missing key 'rows'"):
-        Area.from_file(bad)
+        load_area(bad)
     geo = tmp_path / "open.geojson"
     geo.write_text(json.dumps(collection(poly([[*square()[:-1], square()[1]]], cell_size_m=10))))
     with pytest.raises(AreaError, match=r"open.geojson: GeoJSON feature 0, ring 0: .*not closed"):
-        Area.from_file(geo)
+        load_area(geo)
     binary = tmp_path / "photo.json"
     binary.write_bytes(b"\xff\xd8\xff\xe0")
     with pytest.raises(AreaError, match="not a UTF-8 text file"):
-        Area.from_file(binary)
+        load_area(binary)

@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 
 from uavfleet.core import Scenario, distance_from
-from uavfleet.geo import Area, AreaError, area_geojson, cells_geojson
+from uavfleet.geo import (
+    Area,
+    AreaError,
+    area_from_dict,
+    area_geojson,
+    area_to_dict,
+    cells_geojson,
+    load_area,
+)
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "areas"
 
@@ -31,10 +39,10 @@ def ring_area(ring) -> float:
 
 @pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*")), ids=lambda p: p.name)
 def test_example_areas_load_and_round_trip(path):
-    area = Area.from_file(path)
+    area = load_area(path)
     assert area.free_cells > 0
-    again = Area.from_dict(json.loads(json.dumps(area.to_dict())))
-    assert again.to_dict() == area.to_dict()
+    again = area_from_dict(json.loads(json.dumps(area_to_dict(area))))
+    assert area_to_dict(again) == area_to_dict(area)
     for field in ("origin_lat_deg", "origin_lon_deg", "cell_size_m", "heading_deg", "base_cell"):
         assert getattr(again, field) == getattr(area, field)
     assert np.array_equal(again.obstacles, area.obstacles)
@@ -44,13 +52,13 @@ def test_example_areas_load_and_round_trip(path):
 
 
 def test_the_example_field_is_eight_by_ten_with_the_sitl_home_as_base():
-    area = Area.from_file(EXAMPLES / "field_8x10.json")
+    area = load_area(EXAMPLES / "field_8x10.json")
     assert (area.rows, area.cols, area.cell_size_m) == (8, 10, 10.0)
     assert area.latlon_to_cell(-35.363261, 149.165230) == area.base_cell  # ArduPilot SITL home
 
 
 def test_the_example_farm_has_no_fly_zones_and_a_camera_cell():
-    area = Area.from_file(EXAMPLES / "farm.geojson")
+    area = load_area(EXAMPLES / "farm.geojson")
     assert area.altitude_m == 12 and area.cell_size_m == pytest.approx(
         2 * 12 * np.tan(np.radians(31))
     )
@@ -60,9 +68,9 @@ def test_the_example_farm_has_no_fly_zones_and_a_camera_cell():
 
 
 def test_altitude_round_trips():
-    data = paddock().to_dict() | {"altitude_m": 25.0}
-    area = Area.from_dict(data)
-    assert area.altitude_m == 25.0 and area.to_dict()["altitude_m"] == 25.0
+    data = area_to_dict(paddock()) | {"altitude_m": 25.0}
+    area = area_from_dict(data)
+    assert area.altitude_m == 25.0 and area_to_dict(area)["altitude_m"] == 25.0
 
 
 # --------------------------------------------------------------------------- scenarios

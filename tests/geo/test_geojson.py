@@ -7,7 +7,7 @@ import math
 import pytest
 
 from tests.geo.helpers import offset, rotate
-from uavfleet.geo import Area, AreaError, camera_cell_size_m
+from uavfleet.geo import Area, AreaError, area_from_geojson, camera_cell_size_m
 
 ORIGIN = (-33.8568, 151.2153)
 
@@ -63,7 +63,7 @@ def grid(area: Area) -> list[str]:
 
 
 def test_a_hand_checked_field_with_no_fly_zones():
-    area = Area.from_geojson(field(name="L-field", cell_size_m=10))
+    area = area_from_geojson(field(name="L-field", cell_size_m=10))
     assert (area.rows, area.cols) == (4, 6)
     assert grid(area) == EXPECTED
     assert area.base_cell == (0, 0)
@@ -75,7 +75,7 @@ def test_a_hand_checked_field_with_no_fly_zones():
 
 @pytest.mark.parametrize("heading", [30.0, 135.0, 270.0])
 def test_a_rotated_field_gives_the_same_grid(heading):
-    area = Area.from_geojson(field(heading), cell_size_m=10, heading_deg=heading)
+    area = area_from_geojson(field(heading), cell_size_m=10, heading_deg=heading)
     assert area.heading_deg == heading
     assert grid(area) == EXPECTED
     assert (area.origin_lat_deg, area.origin_lon_deg) == pytest.approx(ORIGIN, abs=1e-9)
@@ -86,9 +86,9 @@ def test_a_rotated_field_gives_the_same_grid(heading):
 
 def test_keyword_arguments_override_the_properties():
     data = field(cell_size_m=20, heading_deg=0, name="from-file")
-    area = Area.from_geojson(data, cell_size_m=10, name="override")
+    area = area_from_geojson(data, cell_size_m=10, name="override")
     assert (area.rows, area.cols, area.name) == (4, 6, "override")
-    coarse = Area.from_geojson(data)
+    coarse = area_from_geojson(data)
     # 20 m cells: centres at x = 10, 30, 50 and y = -10, -30. Row 1: (10, -30) is in the
     # triangle, (50, -30) outside the L; (30, -30) lies on the L's edge and may go either way.
     assert (coarse.rows, coarse.cols) == (2, 3)
@@ -106,7 +106,7 @@ def test_a_hole_in_the_area_is_an_obstacle():
             feature("Point", [base_lon, base_lat]),  # no roles: the only polygon and point
         ],
     }
-    area = Area.from_geojson(data)
+    area = area_from_geojson(data)
     assert grid(area) == [".....", "..#..", "....."]
 
 
@@ -126,13 +126,13 @@ def test_multipolygons_for_the_area_and_no_fly():
             feature("Point", [base_lon, base_lat], role="home"),
         ],
     }
-    area = Area.from_geojson(data, cell_size_m=10)
+    area = area_from_geojson(data, cell_size_m=10)
     assert grid(area) == ["...#", "#.##"]
 
 
 def test_a_bare_polygon_with_the_base_given_as_an_argument():
     base = offset(*ORIGIN, 55, -5)
-    area = Area.from_geojson(
+    area = area_from_geojson(
         {"type": "Polygon", "coordinates": [ring(L_SHAPE)]}, cell_size_m=10, base_latlon=base
     )
     assert area.base_cell == (0, 5) and area.free_cells == 18
@@ -158,7 +158,7 @@ def test_the_cell_size_from_the_camera_footprint():
             feature("Point", [base_lon, base_lat], role="base"),
         ],
     }
-    area = Area.from_geojson(data)
+    area = area_from_geojson(data)
     assert area.cell_size_m == pytest.approx(size) and area.altitude_m == 30
     # 200 / 36.05 = 5.5 -> 6 columns, all centres inside; 120 / 36.05 = 3.3 -> 4 rows, and the
     # last row's centres (126 m south) fall outside the field.
@@ -179,7 +179,7 @@ def test_a_field_across_the_antimeridian():
             feature("Point", [base_lon, base_lat], role="base"),
         ],
     }
-    area = Area.from_geojson(data, cell_size_m=10)
+    area = area_from_geojson(data, cell_size_m=10)
     assert (area.rows, area.cols) == (6, 25) and not area.obstacles.any()
     assert area.base_cell == (5, 24)
     assert area.cell_to_latlon((5, 24))[1] < -179.99
@@ -199,8 +199,8 @@ def test_cut_off_pockets_raise_or_are_dropped(caplog):
         ],
     }
     with pytest.raises(AreaError, match=r"2 free cells cannot be reached from the base"):
-        Area.from_geojson(data)
-    area = Area.from_geojson(data, drop_unreachable=True)
+        area_from_geojson(data)
+    area = area_from_geojson(data, drop_unreachable=True)
     assert grid(area) == ["....##", "....##"]
     assert "cut off from the base" in caplog.text
 
@@ -216,6 +216,6 @@ def test_the_grid_outline_covers_the_polygon_exactly():
                 feature("Point", list(offset(*ORIGIN, *rotate(5, -5, heading)))[::-1]),
             ],
         }
-        area = Area.from_geojson(data, cell_size_m=10, heading_deg=heading)
+        area = area_from_geojson(data, cell_size_m=10, heading_deg=heading)
         assert (area.rows, area.cols) == (3, 8) and area.free_cells == 24
         assert area.base_cell == (0, 0)

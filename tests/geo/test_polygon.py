@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tests.geo.helpers import GEOD
-from uavfleet.geo import Area, AreaError, points_in_any, points_in_polygon
+from uavfleet.geo import Area, AreaError, area_from_geojson, points_in_any, points_in_polygon
 
 
 def closed(points):
@@ -89,7 +89,7 @@ def test_projected_crs_files_are_refused():
         "features": [],
     }
     with pytest.raises(AreaError, match=r"EPSG::3857' is not WGS84"):
-        Area.from_geojson(data, cell_size_m=10)
+        area_from_geojson(data, cell_size_m=10)
     data["crs"]["properties"]["name"] = "urn:ogc:def:crs:OGC:1.3:CRS84"
     with pytest.raises(AreaError, match="no area polygon"):
-        Area.from_geojson(data, cell_size_m=10)
+        area_from_geojson(data, cell_size_m=10)

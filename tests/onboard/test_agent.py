@@ -16,7 +16,7 @@ from tests.onboard.conftest import export_random_policy, write_area
 from uavfleet.core import UavfleetError
 from uavfleet.core.ports import free_port
 from uavfleet.fusion.config import MeshConfig
-from uavfleet.geo import Area
+from uavfleet.geo import load_area
 from uavfleet.mavlink import CommandError
 from uavfleet.onboard.battery import BatteryConfig
 from uavfleet.onboard.flightlog import read_flight_log
@@ -52,7 +52,7 @@ def options(
 async def fly_fleet(
     area_path, tmp_path, n, *, mock_options=None, agent=None, policy="baseline:greedy"
 ):
-    area = Area.from_file(area_path)
+    area = load_area(area_path)
     starts = area.to_scenario(num_agents=n).starts
     vports = [free_port(socket.SOCK_DGRAM) for _ in range(n)]
     mports = [free_port(socket.SOCK_STREAM) for _ in range(n)]
@@ -253,7 +253,7 @@ async def test_a_return_command_over_the_mesh_brings_the_vehicle_home(tmp_path):
     from uavfleet.fusion.mesh import Mesh
 
     path = write_area(tmp_path / "strip.json", ["." * 12, "." * 12], (1, 0))
-    area = Area.from_file(path)
+    area = load_area(path)
     vport, mport = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     lat, lon = area.cell_to_latlon(area.base_cell)
     mock = MockVehicle(
@@ -290,7 +290,7 @@ def test_sigterm_mid_flight_hands_the_vehicle_to_its_return_to_launch(tmp_path):
     import time
 
     path = write_area(tmp_path / "strip.json", ["." * 12, "." * 12], (1, 0))
-    area = Area.from_file(path)
+    area = load_area(path)
     vport = free_port(socket.SOCK_DGRAM)
     lat, lon = area.cell_to_latlon(area.base_cell)
     log = tmp_path / "uav_0.jsonl"

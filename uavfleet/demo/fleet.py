@@ -396,9 +396,9 @@ def _progress_line(t_s: float, coverage: float, logs: Sequence[Any], crashed: se
 def run_demo(cfg: DemoConfig) -> dict[str, Any]:
     """Fly the demo mission; returns the summary (also written to ``OUT/summary.json``)."""
     from uavfleet.demo.report import mission_summary, read_vehicle_log, write_outputs
-    from uavfleet.geo import Area
+    from uavfleet.geo import load_area
 
-    area = Area.from_file(cfg.area)
+    area = load_area(cfg.area)
     if not 1 <= cfg.uavs <= MAX_UAVS:
         raise DemoError(f"--uavs must be in 1..{MAX_UAVS}, got {cfg.uavs}")
     if cfg.time_scale <= 0:

@@ -9,7 +9,13 @@ from uavfleet.geo.errors import MAX_EXTENT_M, MAX_GRID_SIDE, AreaError
 from uavfleet.geo.export import area_geojson, cells_geojson
 from uavfleet.geo.frame import GridFrame
 from uavfleet.geo.polygon import points_in_any, points_in_polygon
-from uavfleet.geo.schema import camera_cell_size_m, load_area
+from uavfleet.geo.schema import (
+    area_from_dict,
+    area_from_geojson,
+    area_to_dict,
+    camera_cell_size_m,
+    load_area,
+)
 
 __all__ = [
     "MAX_EXTENT_M",
@@ -17,7 +23,10 @@ __all__ = [
     "Area",
     "AreaError",
     "GridFrame",
+    "area_from_dict",
+    "area_from_geojson",
     "area_geojson",
+    "area_to_dict",
     "camera_cell_size_m",
     "cells_geojson",
     "load_area",

@@ -2,17 +2,16 @@
 
 Grid convention as everywhere in uavfleet: cell ``(row, col)``, row 0 on the grid's northern edge,
 col 0 on its western edge (rotated by ``heading_deg``, see :mod:`uavfleet.geo.frame`). The origin
-is the north-west corner of cell ``(0, 0)``. The file formats are in :mod:`uavfleet.geo.schema`
-and docs/geo.md.
+is the north-west corner of cell ``(0, 0)``. An area is a value: reading and writing files are
+functions elsewhere (:mod:`uavfleet.geo.schema`, :mod:`uavfleet.geo.export`), see docs/geo.md.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -148,56 +147,6 @@ class Area:
     def unreachable_cells(self) -> npt.NDArray[np.bool_]:
         """``bool [rows, cols]``: free cells with no 4-connected path to the base."""
         return ~self.obstacles & (distance_from(self.obstacles, self.base_cell) < 0)
-
-    # ------------------------------------------------------------------ loading and saving
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any], default_name: str = "area") -> Area:
-        """The origin form (docs/geo.md); raises :class:`AreaError`."""
-        from uavfleet.geo import schema
-
-        return schema.area_from_dict(data, default_name=default_name)
-
-    @classmethod
-    def from_geojson(
-        cls,
-        data: Mapping[str, Any],
-        *,
-        cell_size_m: float | None = None,
-        camera: Mapping[str, Any] | None = None,
-        heading_deg: float | None = None,
-        base_latlon: tuple[float, float] | None = None,
-        name: str | None = None,
-        drop_unreachable: bool = False,
-    ) -> Area:
-        """The GeoJSON polygon form (docs/geo.md). Keyword arguments override the area feature's
-        properties. ``drop_unreachable`` turns free pockets cut off from the base into obstacles
-        (with a warning) instead of raising."""
-        from uavfleet.geo import schema
-
-        return schema.area_from_geojson(
-            data,
-            cell_size_m=cell_size_m,
-            camera=camera,
-            heading_deg=heading_deg,
-            base_latlon=base_latlon,
-            name=name,
-            drop_unreachable=drop_unreachable,
-        )
-
-    @classmethod
-    def from_file(cls, path: str | Path) -> Area:
-        """An origin-form JSON or a GeoJSON file (told apart by content); raises
-        :class:`AreaError` naming the file."""
-        from uavfleet.geo import schema
-
-        return schema.load_area(path)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The origin form; ``Area.from_dict(area.to_dict())`` gives the same area."""
-        from uavfleet.geo import schema
-
-        return schema.area_to_dict(self)
 
     # ------------------------------------------------------------------ geometry
 

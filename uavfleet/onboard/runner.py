@@ -59,9 +59,9 @@ class FlyOptions:
 
 def prepare_grid(area_path: str, loaded: LoadedPolicy) -> tuple[Area, AgentGrid]:
     """Load the area and place it on the policy's grid (refusing one that does not fit)."""
-    from uavfleet.geo import Area
+    from uavfleet.geo import load_area
 
-    area = Area.from_file(area_path)
+    area = load_area(area_path)
     grid = make_grid(
         area.obstacles, area.base_cell, loaded.grid_shape, policy_name=f"policy {loaded.name}"
     )
