@@ -1,10 +1,14 @@
-"""Helpers that place points on the ellipsoid with pyproj's Geod only, independently of geo."""
+"""Helpers that place points on the ellipsoid with pyproj's Geod only, independently of geo, and
+one small area the tests share."""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from pyproj import Geod
+
+from uavfleet.geo import Area
 
 GEOD = Geod(ellps="WGS84")
 
@@ -24,3 +28,9 @@ def rotate(x: float, y: float, heading_deg: float) -> tuple[float, float]:
     """(x, y) turned clockwise (seen from above) by heading_deg."""
     t = math.radians(heading_deg)
     return x * math.cos(t) + y * math.sin(t), -x * math.sin(t) + y * math.cos(t)
+
+
+def paddock(heading=20.0, lat=51.5, lon=-0.12) -> Area:
+    obstacles = np.zeros((5, 7), dtype=bool)
+    obstacles[1:3, 3] = True
+    return Area(lat, lon, 12.5, 5, 7, heading, obstacles, (4, 0), name="paddock")

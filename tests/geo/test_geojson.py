@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 
 import pytest
@@ -219,3 +220,103 @@ def test_the_grid_outline_covers_the_polygon_exactly():
         area = area_from_geojson(data, cell_size_m=10, heading_deg=heading)
         assert (area.rows, area.cols) == (3, 8) and area.free_cells == 24
         assert area.base_cell == (0, 0)
+
+
+# --------------------------------------------------------------------------- refused
+
+HELSINKI = (60.17, 24.94)
+
+
+def square(size_m=40.0):
+    pts = [(0, 0), (size_m, 0), (size_m, -size_m), (0, -size_m), (0, 0)]
+    return [[lon, lat] for lat, lon in (offset(*HELSINKI, x, y) for x, y in pts)]
+
+
+def collection(*features):
+    return {"type": "FeatureCollection", "features": list(features)}
+
+
+def poly(coords, **props):
+    return {
+        "type": "Feature",
+        "properties": props,
+        "geometry": {"type": "Polygon", "coordinates": coords},
+    }
+
+
+def point(lat, lon, **props):
+    return {
+        "type": "Feature",
+        "properties": props,
+        "geometry": {"type": "Point", "coordinates": [lon, lat]},
+    }
+
+
+BASE = point(*offset(*HELSINKI, 5, -5), role="base")
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"type": "Point", "coordinates": [0, 0]}, "type 'Point' is not usable"),
+        ({"features": []}, "type None is not usable"),
+        ({"type": "FeatureCollection"}, "no 'features' list"),
+        (collection({"type": "Polygon"}), "feature 0 is not a Feature"),
+        (collection(BASE), "no area polygon"),
+        (collection(poly([square()]), poly([square(20)]), BASE), "has 2 area polygons"),
+        (collection(poly([square()])), "exactly one base Point feature"),
+        (collection(poly([square()]), BASE, BASE), "found 2"),
+        (collection(poly([square()[:-1]]), BASE), "ring needs at least 4 positions|not closed"),
+        (collection(poly([square()[:3]]), BASE), "at least 4 positions"),
+        (collection(poly([[*square()[:-1], square()[1]]]), BASE), "ring is not closed"),
+        (collection(poly([[[0, 0], [0, 0], [1, 1], [0, 0]]]), BASE), "fewer than 3 distinct"),
+        (
+            collection(poly([[[60.17, 24.94], [100, 24.94], [100, 95], [60.17, 24.94]]]), BASE),
+            "not a latitude in",
+        ),
+        (collection(poly([square()], role="lake"), BASE), "role 'lake' is not understood"),
+        (collection(poly([square()]), point(*HELSINKI, role="no-fly"), BASE), "a Point with role"),
+        (collection(poly([]), BASE), "polygon 0 has no rings"),
+        (collection(poly([square()], cell_size_m=-1), BASE), "cell_size_m must be positive"),
+        (collection(poly([square()], cell_size_m=0.1), BASE), "over the 256x256 limit"),
+        (collection(poly([square()], cell_size_m=100), BASE), "no cell centre lies inside"),
+        (
+            collection(poly([square()]), point(*offset(*HELSINKI, 100, 100), role="base")),
+            "outside the 4x4 grid",
+        ),
+        (
+            collection(poly([square()]), poly([square(20)], role="no-fly"), BASE),
+            "whose centre is inside a no-fly zone",
+        ),
+    ],
+)
+def test_bad_geojson(data, message):
+    data = copy.deepcopy(data)
+    for feature in data.get("features") or []:
+        if isinstance(feature, dict) and feature.get("geometry", {}).get("type") == "Polygon":
+            feature["properties"].setdefault("cell_size_m", 10)
+    with pytest.raises(AreaError, match=message):
+        area_from_geojson(data)
+
+
+def test_a_base_outside_the_polygon_but_inside_the_grid():
+    triangle = [
+        [lon, lat]
+        for lat, lon in (offset(*HELSINKI, x, y) for x, y in [(0, 0), (40, 0), (0, -40), (0, 0)])
+    ]
+    far_corner = point(*offset(*HELSINKI, 35, -35), role="base")
+    with pytest.raises(AreaError, match="whose centre is outside the area polygon"):
+        area_from_geojson(collection(poly([triangle]), far_corner), cell_size_m=10)
+
+
+def test_projected_crs_files_are_refused():
+    data = {
+        "type": "FeatureCollection",
+        "crs": {"type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::3857"}},
+        "features": [],
+    }
+    with pytest.raises(AreaError, match=r"EPSG::3857' is not WGS84"):
+        area_from_geojson(data, cell_size_m=10)
+    data["crs"]["properties"]["name"] = "urn:ogc:def:crs:OGC:1.3:CRS84"
+    with pytest.raises(AreaError, match="no area polygon"):
+        area_from_geojson(data, cell_size_m=10)

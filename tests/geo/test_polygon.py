@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tests.geo.helpers import GEOD
-from uavfleet.geo import Area, AreaError, area_from_geojson, points_in_any, points_in_polygon
+from uavfleet.geo import Area, points_in_any, points_in_polygon
 
 
 def closed(points):
@@ -80,16 +80,3 @@ def test_any_cell_round_trips_and_keeps_its_distances(lat, lon, heading, size, r
     assert area.latlon_to_cell(*la) == a and area.latlon_to_cell(*lb) == b
     _, _, dist = GEOD.inv(la[1], la[0], lb[1], lb[0])
     assert dist == pytest.approx(area.distance_m(a, b), abs=0.01)
-
-
-def test_projected_crs_files_are_refused():
-    data = {
-        "type": "FeatureCollection",
-        "crs": {"type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::3857"}},
-        "features": [],
-    }
-    with pytest.raises(AreaError, match=r"EPSG::3857' is not WGS84"):
-        area_from_geojson(data, cell_size_m=10)
-    data["crs"]["properties"]["name"] = "urn:ogc:def:crs:OGC:1.3:CRS84"
-    with pytest.raises(AreaError, match="no area polygon"):
-        area_from_geojson(data, cell_size_m=10)

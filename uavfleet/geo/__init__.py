@@ -5,17 +5,14 @@ See docs/geo.md for the area file forms and the conventions.
 """
 
 from uavfleet.geo.area import Area
+from uavfleet.geo.camera import camera_cell_size_m
 from uavfleet.geo.errors import MAX_EXTENT_M, MAX_GRID_SIDE, AreaError
 from uavfleet.geo.export import area_geojson, cells_geojson
 from uavfleet.geo.frame import GridFrame
+from uavfleet.geo.geojson import area_from_geojson
+from uavfleet.geo.load import load_area
+from uavfleet.geo.origin import area_from_dict, area_to_dict
 from uavfleet.geo.polygon import points_in_any, points_in_polygon
-from uavfleet.geo.schema import (
-    area_from_dict,
-    area_from_geojson,
-    area_to_dict,
-    camera_cell_size_m,
-    load_area,
-)
 
 __all__ = [
     "MAX_EXTENT_M",

@@ -3,7 +3,8 @@
 Grid convention as everywhere in uavfleet: cell ``(row, col)``, row 0 on the grid's northern edge,
 col 0 on its western edge (rotated by ``heading_deg``, see :mod:`uavfleet.geo.frame`). The origin
 is the north-west corner of cell ``(0, 0)``. An area is a value: reading and writing files are
-functions elsewhere (:mod:`uavfleet.geo.schema`, :mod:`uavfleet.geo.export`), see docs/geo.md.
+functions beside it (:func:`uavfleet.geo.load.load_area`, :mod:`uavfleet.geo.export`),
+see docs/geo.md.
 """
 
 from __future__ import annotations

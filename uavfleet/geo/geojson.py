@@ -1,0 +1,215 @@
+"""The GeoJSON form of an area file (RFC 7946; docs/geo.md has the schema and examples).
+
+A FeatureCollection (or one Feature, or a bare Polygon/MultiPolygon) with one area polygon
+(``"role": "area"``, or the only polygon without a role), any number of no-fly polygons
+(``"role": "no-fly"``) and a base Point (``"role": "base"``, or the only point). The area
+feature's properties may hold ``name``, ``cell_size_m`` or ``camera``, and ``heading_deg``.
+Coordinates are ``[lon, lat]`` as RFC 7946 says.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from uavfleet.geo.area import Area
+from uavfleet.geo.camera import cell_size
+from uavfleet.geo.errors import AreaError, check_latlon, finite, latlon_pair
+from uavfleet.geo.gridding import PolygonRings, grid_polygons
+
+#: Feature roles understood in the GeoJSON form (case-insensitive; ``_`` and spaces read as ``-``).
+AREA_ROLES = frozenset({"area"})
+NO_FLY_ROLES = frozenset({"no-fly", "nofly", "exclusion", "obstacle"})
+BASE_ROLES = frozenset({"base", "home"})
+GEOJSON_TYPES = frozenset({"FeatureCollection", "Feature", "Polygon", "MultiPolygon"})
+
+
+def _role(properties: Mapping[str, Any]) -> str | None:
+    role = properties.get("role")
+    if role is None:
+        return None
+    if not isinstance(role, str):
+        raise AreaError(f"a feature's role must be a string, got {role!r}")
+    return role.strip().lower().replace("_", "-").replace(" ", "-")
+
+
+#: Names an old-style (pre RFC 7946) ``crs`` member may carry for plain WGS84 lon/lat.
+_WGS84_NAMES = ("CRS84", "EPSG::4326", "EPSG:4326", "4326")
+
+
+def _check_crs(data: Mapping[str, Any]) -> None:
+    """Refuse files exported in a projected CRS: their positions are not degrees."""
+    crs = data.get("crs")
+    if crs is None:
+        return
+    name = crs.get("properties", {}).get("name") if isinstance(crs, Mapping) else None
+    if not isinstance(name, str) or not name.upper().endswith(_WGS84_NAMES):
+        raise AreaError(
+            f"GeoJSON crs {name or crs!r} is not WGS84 longitude/latitude; export the file as "
+            "EPSG:4326 (RFC 7946 GeoJSON)"
+        )
+
+
+def _features(data: Any) -> list[tuple[Mapping[str, Any], Mapping[str, Any]]]:
+    """(geometry, properties) of every feature in a FeatureCollection, Feature or geometry."""
+    if not isinstance(data, Mapping):
+        raise AreaError(f"GeoJSON must be an object, got {type(data).__name__}")
+    _check_crs(data)
+    kind = data.get("type")
+    if kind == "FeatureCollection":
+        items = data.get("features")
+        if not isinstance(items, list):
+            raise AreaError("GeoJSON FeatureCollection has no 'features' list")
+    elif kind == "Feature":
+        items = [data]
+    elif kind in ("Polygon", "MultiPolygon"):
+        return [(data, {})]
+    else:
+        raise AreaError(
+            f"GeoJSON type {kind!r} is not usable; give a FeatureCollection, a Feature or a Polygon"
+        )
+    out = []
+    for i, item in enumerate(items):
+        if not isinstance(item, Mapping) or item.get("type") != "Feature":
+            raise AreaError(f"GeoJSON feature {i} is not a Feature object")
+        geometry = item.get("geometry")
+        properties = item.get("properties") or {}
+        if not isinstance(geometry, Mapping) or not isinstance(properties, Mapping):
+            raise AreaError(f"GeoJSON feature {i} needs a geometry object and properties object")
+        out.append((geometry, properties))
+    return out
+
+
+def _position(value: Any, where: str) -> tuple[float, float]:
+    if not isinstance(value, list | tuple) or len(value) < 2:
+        raise AreaError(f"{where}: a position must be [lon, lat], got {value!r}")
+    lon = finite(value[0], "longitude", where)
+    lat = finite(value[1], "latitude", where)
+    check_latlon(lat, lon, "position", where)
+    return lon, lat
+
+
+def _ring(value: Any, where: str) -> npt.NDArray[np.float64]:
+    """One linear ring as ``float64 [M, 2]`` of (lon, lat), checked closed with 3+ corners."""
+    if not isinstance(value, list) or len(value) < 4:
+        count = len(value) if isinstance(value, list) else 0
+        raise AreaError(
+            f"{where}: a ring needs at least 4 positions (3 corners and the first repeated), "
+            f"got {count}"
+        )
+    ring = np.array([_position(p, where) for p in value], dtype=np.float64)
+    if not np.array_equal(ring[0], ring[-1]):
+        raise AreaError(
+            f"{where}: the ring is not closed; its last position must repeat the first "
+            f"{list(ring[0])}"
+        )
+    if len(np.unique(ring[:-1], axis=0)) < 3:
+        raise AreaError(f"{where}: the ring has fewer than 3 distinct corners")
+    return ring
+
+
+def _polygons(geometry: Mapping[str, Any], where: str) -> list[PolygonRings]:
+    """A Polygon or MultiPolygon as a list of polygons, each a list of (lon, lat) rings."""
+    kind = geometry.get("type")
+    coords = geometry.get("coordinates")
+    if kind == "Polygon":
+        parts = [coords]
+    elif kind == "MultiPolygon":
+        if not isinstance(coords, list) or not coords:
+            raise AreaError(f"{where}: MultiPolygon coordinates must be a non-empty list")
+        parts = coords
+    else:
+        raise AreaError(f"{where}: expected a Polygon or MultiPolygon, got {kind!r}")
+    polygons = []
+    for j, part in enumerate(parts):
+        if not isinstance(part, list) or not part:
+            raise AreaError(f"{where}: polygon {j} has no rings")
+        polygons.append([_ring(ring, f"{where}, ring {k}") for k, ring in enumerate(part)])
+    return polygons
+
+
+def _classify(
+    data: Any,
+) -> tuple[
+    list[tuple[list[PolygonRings], Mapping[str, Any]]],
+    list[PolygonRings],
+    list[tuple[float, float]],
+]:
+    """Area polygons (with their properties), no-fly polygons and base points (lat, lon)."""
+    areas: list[tuple[list[PolygonRings], Mapping[str, Any]]] = []
+    no_fly: list[PolygonRings] = []
+    bases: list[tuple[float, float]] = []
+    for i, (geometry, props) in enumerate(_features(data)):
+        where = f"GeoJSON feature {i}"
+        role = _role(props)
+        kind = geometry.get("type")
+        if kind == "Point" and (role is None or role in BASE_ROLES):
+            lon, lat = _position(geometry.get("coordinates"), where)
+            bases.append((lat, lon))
+        elif kind in ("Polygon", "MultiPolygon") and (role is None or role in AREA_ROLES):
+            areas.append((_polygons(geometry, where), props))
+        elif kind in ("Polygon", "MultiPolygon") and role in NO_FLY_ROLES:
+            no_fly.extend(_polygons(geometry, where))
+        else:
+            raise AreaError(
+                f"{where}: a {kind} with role {role!r} is not understood; use a Polygon with "
+                '"role": "area" or "no-fly", and a Point with "role": "base"'
+            )
+    return areas, no_fly, bases
+
+
+def area_from_geojson(
+    data: Mapping[str, Any],
+    *,
+    cell_size_m: float | None = None,
+    camera: Mapping[str, Any] | None = None,
+    heading_deg: float | None = None,
+    base_latlon: tuple[float, float] | None = None,
+    name: str | None = None,
+    default_name: str = "area",
+    drop_unreachable: bool = False,
+) -> Area:
+    """Grid an area polygon: cells whose centre is outside it or inside a no-fly polygon become
+    obstacles. Keyword arguments override the area feature's properties."""
+    areas, no_fly, bases = _classify(data)
+    if not areas:
+        raise AreaError('GeoJSON has no area polygon (a Polygon feature with "role": "area")')
+    if len(areas) > 1:
+        raise AreaError(
+            f"GeoJSON has {len(areas)} area polygons; mark the one area with "
+            '"role": "area" and no-fly zones with "role": "no-fly" (or use one MultiPolygon)'
+        )
+    polygons, props = areas[0]
+    if name is None:
+        name = props.get("name", default_name)
+    if not isinstance(name, str) or not name:
+        raise AreaError(f"area name must be a non-empty string, got {name!r}")
+    where = f"area {name!r}"
+    if cell_size_m is None and camera is None:
+        cell_size_m, camera = props.get("cell_size_m"), props.get("camera")
+    size, altitude = cell_size(cell_size_m, camera, where)
+    if heading_deg is None:
+        heading_deg = props.get("heading_deg", 0.0)
+    heading = finite(heading_deg, "heading_deg", where) % 360.0
+    if base_latlon is not None:
+        base_point = latlon_pair(list(base_latlon), "base_latlon", where)
+    elif len(bases) == 1:
+        base_point = bases[0]
+    else:
+        raise AreaError(
+            f'{where}: need exactly one base Point feature ("role": "base"), found '
+            f"{len(bases)}; or pass base_latlon"
+        )
+    return grid_polygons(
+        polygons,
+        no_fly,
+        base_point,
+        size=size,
+        heading=heading,
+        name=name,
+        altitude=altitude,
+        drop_unreachable=drop_unreachable,
+    )

@@ -1,0 +1,122 @@
+"""Laying a grid on drawn polygons: the shared back end of the drawn-area readers.
+
+The grid is the bounding box of the area polygons in the grid's own rotated frame; a cell is an
+obstacle when its centre lies outside the area or inside a no-fly polygon.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from uavfleet.core.grid import Cell
+from uavfleet.core.planning import distance_from
+from uavfleet.geo.area import Area
+from uavfleet.geo.errors import AreaError, check_grid_size
+from uavfleet.geo.frame import GridFrame
+from uavfleet.geo.polygon import points_in_any
+
+log = logging.getLogger(__name__)
+
+#: One drawn polygon: its (lon, lat) rings ``float64 [M, 2]``, exterior first.
+PolygonRings = list[npt.NDArray[np.float64]]
+
+
+def fit_grid(
+    polygons: list[PolygonRings], size: float, heading: float, where: str
+) -> tuple[GridFrame, int, int]:
+    """The grid frame and size that cover ``polygons``: their bounding box in the grid's own
+    rotated frame, whose north-west corner becomes the origin."""
+    # Measured on a provisional projection around the first corner; the area's own projection
+    # is then centred on the grid origin.
+    first_lon, first_lat = polygons[0][0][0]
+    provisional = GridFrame(float(first_lat), float(first_lon), size, heading)
+    corners = np.concatenate([ring for polygon in polygons for ring in polygon])
+    rc = provisional.latlon_to_rc(corners[:, ::-1])
+    low, high = rc.min(axis=0), rc.max(axis=0)
+    # A tolerance so a polygon drawn exactly n cells wide gives n, not n + 1, cells.
+    rows, cols = (max(1, math.ceil(extent - 1e-6)) for extent in high - low)
+    check_grid_size(rows, cols, size, where)
+    origin_lat, origin_lon = provisional.rc_to_latlon(low[None])[0]
+    return GridFrame(float(origin_lat), float(origin_lon), size, heading), rows, cols
+
+
+def centres_in(
+    frame: GridFrame, rows: int, cols: int, polygons: list[PolygonRings]
+) -> npt.NDArray[np.bool_]:
+    """``bool [rows, cols]``: cells whose centre lies in any of ``polygons``."""
+    if not polygons:
+        return np.zeros((rows, cols), dtype=bool)
+    centres_rc = np.stack(np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij"), -1)
+    centres_xy = frame.rc_to_xy(centres_rc.reshape(-1, 2) + 0.5)
+    projected = [[frame.latlon_to_xy(ring[:, ::-1]) for ring in poly] for poly in polygons]
+    return points_in_any(centres_xy, projected).reshape(rows, cols)
+
+
+def locate_base(
+    frame: GridFrame, point: tuple[float, float], rows: int, cols: int, where: str
+) -> Cell:
+    """The cell holding ``point`` (lat, lon); refused when off the grid."""
+    row, col = np.floor(frame.latlon_to_rc([point])[0])
+    if not (0 <= row < rows and 0 <= col < cols):
+        raise AreaError(f"{where}: the base point {list(point)} is outside the {rows}x{cols} grid")
+    return Cell(int(row), int(col))
+
+
+def grid_polygons(
+    polygons: list[PolygonRings],
+    no_fly: list[PolygonRings],
+    base_point: tuple[float, float],
+    *,
+    size: float,
+    heading: float,
+    name: str,
+    altitude: float | None,
+    drop_unreachable: bool,
+) -> Area:
+    """Grid the area ``polygons``: cells whose centre is outside them or inside a ``no_fly``
+    polygon become obstacles; the base is the cell holding ``base_point`` (lat, lon).
+    ``drop_unreachable`` turns free pockets cut off from the base into obstacles (with a
+    warning) instead of raising."""
+    where = f"area {name!r}"
+    frame, rows, cols = fit_grid(polygons, size, heading, where)
+    blocked = centres_in(frame, rows, cols, no_fly)
+    obstacles = ~centres_in(frame, rows, cols, polygons) | blocked
+    if obstacles.all():
+        raise AreaError(
+            f"{where}: no cell centre lies inside the area and outside the no-fly zones; "
+            f"the cells ({size:g} m) may be too large for the polygon"
+        )
+    base = locate_base(frame, base_point, rows, cols, where)
+    if obstacles[base]:
+        why = "inside a no-fly zone" if blocked[base] else "outside the area polygon"
+        raise AreaError(
+            f"{where}: the base point {list(base_point)} falls in cell {list(base)}, whose centre "
+            f"is {why}"
+        )
+    if drop_unreachable:
+        unreachable = ~obstacles & (distance_from(obstacles, base) < 0)
+        if unreachable.any():
+            count = int(unreachable.sum())
+            log.warning(
+                "%s: %d free cells cut off from the base become obstacles",
+                where,
+                count,
+                extra={"event": {"area": name, "dropped_cells": count}},
+            )
+            obstacles |= unreachable
+    return Area(
+        frame.origin_lat_deg,
+        frame.origin_lon_deg,
+        size,
+        rows,
+        cols,
+        heading,
+        obstacles,
+        base,
+        name,
+        altitude,
+    )
