@@ -1,9 +1,10 @@
-"""The Area value: validated on construction, immutable, and the coverage problem it poses (a
-Scenario with starts at the base)."""
+"""The Area value: validated on construction, immutable, compared by value, and the coverage
+problem it poses (a Scenario with starts at the base)."""
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import pickle
 
 import numpy as np
@@ -28,6 +29,7 @@ def test_pickled_and_copied_areas_stay_valid_and_read_only():
     area.cell_to_latlon((0, 0))  # builds the Transformer
     for other in (pickle.loads(pickle.dumps(area)), copy.deepcopy(area)):
         assert area_to_dict(other) == area_to_dict(area)
+        assert other == area and hash(other) == hash(area)
         assert not other.obstacles.flags.writeable
         assert other.cell_to_latlon((2, 3)) == area.cell_to_latlon((2, 3))
 
@@ -61,3 +63,18 @@ def test_to_scenario_errors():
         area.to_scenario(starts=[(1, 3)])
     with pytest.raises(AreaError, match="max_steps must be positive"):
         area.to_scenario(max_steps=0)
+
+
+def test_areas_are_values():
+    a, b = area_from_dict(GOOD), area_from_dict(GOOD)
+    assert a is not b and a == b and hash(a) == hash(b) and len({a, b}) == 1
+    assert a != paddock() and a != area_to_dict(a)
+    moved = dataclasses.replace(a, base_cell=(0, 0))
+    assert moved != a and moved.base_cell == (0, 0) and np.array_equal(moved.obstacles, a.obstacles)
+    blocked = np.array(a.obstacles)
+    blocked[0, 3] = True
+    other = dataclasses.replace(a, obstacles=blocked)
+    assert other != a and other.free_cells == a.free_cells - 1
+    assert dataclasses.replace(a, name="renamed") != a
+    with pytest.raises(AreaError, match="on an obstacle"):
+        dataclasses.replace(a, base_cell=(1, 1))  # a changed copy is validated like any other

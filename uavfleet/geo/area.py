@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 from typing import Any
 
@@ -35,6 +35,9 @@ class Area:
     ``obstacles`` is ``bool [rows, cols]`` (True = not to be flown: outside the area or no-fly);
     ``base_cell`` is where the fleet takes off and lands. Construction validates everything and
     raises :class:`AreaError`; free space must be connected to the base.
+
+    A value: frozen, its obstacle grid read-only, equal (and hashed) by its fields, so
+    ``dataclasses.replace`` makes a changed, re-validated copy.
     """
 
     origin_lat_deg: float
@@ -126,24 +129,26 @@ class Area:
                 "('#' in the origin form, drop_unreachable=True for a GeoJSON area)"
             )
 
+    def _values(self) -> tuple[Any, ...]:
+        return tuple(getattr(self, f.name) for f in fields(self))
+
+    def __eq__(self, other: object) -> bool:
+        # A value: equal when every field is, the obstacle grid compared cell by cell.
+        if not isinstance(other, Area):
+            return NotImplemented
+        mine, theirs = self._values(), other._values()
+        return all(
+            np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b
+            for a, b in zip(mine, theirs, strict=True)
+        )
+
+    def __hash__(self) -> int:
+        return hash(tuple(v.tobytes() if isinstance(v, np.ndarray) else v for v in self._values()))
+
     def __reduce__(self) -> tuple[type[Area], tuple[Any, ...]]:
         # Pickle (and copy) through the constructor: re-validated, obstacles read-only again,
         # and the Transformer rebuilt lazily rather than shipped.
-        return (
-            type(self),
-            (
-                self.origin_lat_deg,
-                self.origin_lon_deg,
-                self.cell_size_m,
-                self.rows,
-                self.cols,
-                self.heading_deg,
-                self.obstacles,
-                self.base_cell,
-                self.name,
-                self.altitude_m,
-            ),
-        )
+        return (type(self), self._values())
 
     def unreachable_cells(self) -> npt.NDArray[np.bool_]:
         """``bool [rows, cols]``: free cells with no 4-connected path to the base."""
