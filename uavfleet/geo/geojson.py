@@ -18,7 +18,8 @@ import numpy.typing as npt
 from uavfleet.geo.area import Area
 from uavfleet.geo.camera import cell_size
 from uavfleet.geo.errors import AreaError, check_latlon, finite, latlon_pair
-from uavfleet.geo.gridding import PolygonRings, grid_polygons
+from uavfleet.geo.gridding import DrawnPolygon, grid_polygons
+from uavfleet.geo.validity import check_ring
 
 #: Feature roles understood in the GeoJSON form (case-insensitive; ``_`` and spaces read as ``-``).
 AREA_ROLES = frozenset({"area"})
@@ -101,17 +102,11 @@ def _ring(value: Any, where: str) -> npt.NDArray[np.float64]:
             f"got {count}"
         )
     ring = np.array([_position(p, where) for p in value], dtype=np.float64)
-    if not np.array_equal(ring[0], ring[-1]):
-        raise AreaError(
-            f"{where}: the ring is not closed; its last position must repeat the first "
-            f"{list(ring[0])}"
-        )
-    if len(np.unique(ring[:-1], axis=0)) < 3:
-        raise AreaError(f"{where}: the ring has fewer than 3 distinct corners")
+    check_ring(ring, where)
     return ring
 
 
-def _polygons(geometry: Mapping[str, Any], where: str) -> list[PolygonRings]:
+def _polygons(geometry: Mapping[str, Any], where: str) -> list[DrawnPolygon]:
     """A Polygon or MultiPolygon as a list of polygons, each a list of (lon, lat) rings."""
     kind = geometry.get("type")
     coords = geometry.get("coordinates")
@@ -127,20 +122,22 @@ def _polygons(geometry: Mapping[str, Any], where: str) -> list[PolygonRings]:
     for j, part in enumerate(parts):
         if not isinstance(part, list) or not part:
             raise AreaError(f"{where}: polygon {j} has no rings")
-        polygons.append([_ring(ring, f"{where}, ring {k}") for k, ring in enumerate(part)])
+        rings = [_ring(ring, f"{where}, ring {k}") for k, ring in enumerate(part)]
+        label = f"{where}, polygon {j}" if kind == "MultiPolygon" else where
+        polygons.append(DrawnPolygon(label, rings))
     return polygons
 
 
 def _classify(
     data: Any,
 ) -> tuple[
-    list[tuple[list[PolygonRings], Mapping[str, Any]]],
-    list[PolygonRings],
+    list[tuple[list[DrawnPolygon], Mapping[str, Any]]],
+    list[DrawnPolygon],
     list[tuple[float, float]],
 ]:
     """Area polygons (with their properties), no-fly polygons and base points (lat, lon)."""
-    areas: list[tuple[list[PolygonRings], Mapping[str, Any]]] = []
-    no_fly: list[PolygonRings] = []
+    areas: list[tuple[list[DrawnPolygon], Mapping[str, Any]]] = []
+    no_fly: list[DrawnPolygon] = []
     bases: list[tuple[float, float]] = []
     for i, (geometry, props) in enumerate(_features(data)):
         where = f"GeoJSON feature {i}"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -18,23 +19,31 @@ from uavfleet.geo.area import Area
 from uavfleet.geo.errors import AreaError, check_grid_size
 from uavfleet.geo.frame import GridFrame
 from uavfleet.geo.polygon import points_in_any
+from uavfleet.geo.validity import check_no_fly_inside, valid_polygon
 
 log = logging.getLogger(__name__)
 
-#: One drawn polygon: its (lon, lat) rings ``float64 [M, 2]``, exterior first.
-PolygonRings = list[npt.NDArray[np.float64]]
+FloatArray = npt.NDArray[np.float64]
+
+
+class DrawnPolygon(NamedTuple):
+    """One drawn polygon: its (lon, lat) rings ``float64 [M, 2]``, exterior first, and where it
+    came from in the file (for messages)."""
+
+    where: str
+    rings: list[FloatArray]
 
 
 def fit_grid(
-    polygons: list[PolygonRings], size: float, heading: float, where: str
+    polygons: list[DrawnPolygon], size: float, heading: float, where: str
 ) -> tuple[GridFrame, int, int]:
     """The grid frame and size that cover ``polygons``: their bounding box in the grid's own
     rotated frame, whose north-west corner becomes the origin."""
     # Measured on a provisional projection around the first corner; the area's own projection
     # is then centred on the grid origin.
-    first_lon, first_lat = polygons[0][0][0]
+    first_lon, first_lat = polygons[0].rings[0][0]
     provisional = GridFrame(float(first_lat), float(first_lon), size, heading)
-    corners = np.concatenate([ring for polygon in polygons for ring in polygon])
+    corners = np.concatenate([ring for polygon in polygons for ring in polygon.rings])
     rc = provisional.latlon_to_rc(corners[:, ::-1])
     low, high = rc.min(axis=0), rc.max(axis=0)
     # A tolerance so a polygon drawn exactly n cells wide gives n, not n + 1, cells.
@@ -44,16 +53,20 @@ def fit_grid(
     return GridFrame(float(origin_lat), float(origin_lon), size, heading), rows, cols
 
 
+def project(frame: GridFrame, polygon: DrawnPolygon) -> list[FloatArray]:
+    """A polygon's rings in the frame's local metres."""
+    return [frame.latlon_to_xy(ring[:, ::-1]) for ring in polygon.rings]
+
+
 def centres_in(
-    frame: GridFrame, rows: int, cols: int, polygons: list[PolygonRings]
+    frame: GridFrame, rows: int, cols: int, polygons_xy: list[list[FloatArray]]
 ) -> npt.NDArray[np.bool_]:
-    """``bool [rows, cols]``: cells whose centre lies in any of ``polygons``."""
-    if not polygons:
+    """``bool [rows, cols]``: cells whose centre lies in any of the projected polygons."""
+    if not polygons_xy:
         return np.zeros((rows, cols), dtype=bool)
     centres_rc = np.stack(np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij"), -1)
     centres_xy = frame.rc_to_xy(centres_rc.reshape(-1, 2) + 0.5)
-    projected = [[frame.latlon_to_xy(ring[:, ::-1]) for ring in poly] for poly in polygons]
-    return points_in_any(centres_xy, projected).reshape(rows, cols)
+    return points_in_any(centres_xy, polygons_xy).reshape(rows, cols)
 
 
 def locate_base(
@@ -67,8 +80,8 @@ def locate_base(
 
 
 def grid_polygons(
-    polygons: list[PolygonRings],
-    no_fly: list[PolygonRings],
+    polygons: list[DrawnPolygon],
+    no_fly: list[DrawnPolygon],
     base_point: tuple[float, float],
     *,
     size: float,
@@ -78,13 +91,21 @@ def grid_polygons(
     drop_unreachable: bool,
 ) -> Area:
     """Grid the area ``polygons``: cells whose centre is outside them or inside a ``no_fly``
-    polygon become obstacles; the base is the cell holding ``base_point`` (lat, lon).
+    polygon become obstacles; the base is the cell holding ``base_point`` (lat, lon). Every
+    polygon must be valid (:mod:`uavfleet.geo.validity`) and every no-fly zone overlap the area.
     ``drop_unreachable`` turns free pockets cut off from the base into obstacles (with a
     warning) instead of raising."""
     where = f"area {name!r}"
     frame, rows, cols = fit_grid(polygons, size, heading, where)
-    blocked = centres_in(frame, rows, cols, no_fly)
-    obstacles = ~centres_in(frame, rows, cols, polygons) | blocked
+    area_xy = [project(frame, polygon) for polygon in polygons]
+    no_fly_xy = [project(frame, polygon) for polygon in no_fly]
+    check_no_fly_inside(
+        [valid_polygon(xy, frame, p.where) for xy, p in zip(area_xy, polygons, strict=True)],
+        [valid_polygon(xy, frame, p.where) for xy, p in zip(no_fly_xy, no_fly, strict=True)],
+        [p.where for p in no_fly],
+    )
+    blocked = centres_in(frame, rows, cols, no_fly_xy)
+    obstacles = ~centres_in(frame, rows, cols, area_xy) | blocked
     if obstacles.all():
         raise AreaError(
             f"{where}: no cell centre lies inside the area and outside the no-fly zones; "
