@@ -64,3 +64,17 @@ def test_file_errors_name_the_file(tmp_path):
     binary.write_bytes(b"\xff\xd8\xff\xe0")
     with pytest.raises(AreaError, match="not a UTF-8 text file"):
         load_area(binary)
+
+
+def test_options_override_a_drawn_area_and_are_refused_by_the_origin_form(tmp_path):
+    farm = load_area(EXAMPLES / "farm.geojson")
+    coarse = load_area(EXAMPLES / "farm.geojson", cell_size_m=20, name="coarse", heading_deg=0)
+    assert farm.cell_size_m != 20 and farm.heading_deg == 10
+    assert (coarse.cell_size_m, coarse.name, coarse.heading_deg) == (20, "coarse", 0)
+    assert coarse.altitude_m is None and coarse.rows < farm.rows
+    field = EXAMPLES / "field_8x10.json"
+    assert load_area(field, cell_size_m=None, drop_unreachable=False) == load_area(field)
+    with pytest.raises(AreaError, match=r"field_8x10.json: \['cell_size_m'\] apply to drawn"):
+        load_area(field, cell_size_m=5)
+    with pytest.raises(TypeError, match=r"unknown area option\(s\) \['cellsize_m'\]"):
+        load_area(EXAMPLES / "farm.geojson", cellsize_m=5)  # type: ignore[call-arg]

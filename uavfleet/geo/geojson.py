@@ -10,15 +10,15 @@ Coordinates are ``[lon, lat]`` as RFC 7946 says.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Unpack
 
 import numpy as np
 import numpy.typing as npt
 
 from uavfleet.geo.area import Area
-from uavfleet.geo.camera import cell_size
-from uavfleet.geo.errors import AreaError, check_latlon, finite, latlon_pair
-from uavfleet.geo.gridding import DrawnPolygon, grid_polygons
+from uavfleet.geo.drawing import Drawing, DrawnOptions, DrawnPolygon
+from uavfleet.geo.errors import AreaError, check_latlon, finite
+from uavfleet.geo.gridding import grid_drawing
 from uavfleet.geo.validity import check_ring
 
 #: Feature roles understood in the GeoJSON form (case-insensitive; ``_`` and spaces read as ``-``).
@@ -159,18 +159,11 @@ def _classify(
 
 
 def area_from_geojson(
-    data: Mapping[str, Any],
-    *,
-    cell_size_m: float | None = None,
-    camera: Mapping[str, Any] | None = None,
-    heading_deg: float | None = None,
-    base_latlon: tuple[float, float] | None = None,
-    name: str | None = None,
-    default_name: str = "area",
-    drop_unreachable: bool = False,
+    data: Mapping[str, Any], *, default_name: str = "area", **options: Unpack[DrawnOptions]
 ) -> Area:
     """Grid an area polygon: cells whose centre is outside it or inside a no-fly polygon become
-    obstacles. Keyword arguments override the area feature's properties."""
+    obstacles. Keyword arguments (:class:`DrawnOptions`) override the area feature's
+    properties."""
     areas, no_fly, bases = _classify(data)
     if not areas:
         raise AreaError('GeoJSON has no area polygon (a Polygon feature with "role": "area")')
@@ -180,33 +173,5 @@ def area_from_geojson(
             '"role": "area" and no-fly zones with "role": "no-fly" (or use one MultiPolygon)'
         )
     polygons, props = areas[0]
-    if name is None:
-        name = props.get("name", default_name)
-    if not isinstance(name, str) or not name:
-        raise AreaError(f"area name must be a non-empty string, got {name!r}")
-    where = f"area {name!r}"
-    if cell_size_m is None and camera is None:
-        cell_size_m, camera = props.get("cell_size_m"), props.get("camera")
-    size, altitude = cell_size(cell_size_m, camera, where)
-    if heading_deg is None:
-        heading_deg = props.get("heading_deg", 0.0)
-    heading = finite(heading_deg, "heading_deg", where) % 360.0
-    if base_latlon is not None:
-        base_point = latlon_pair(list(base_latlon), "base_latlon", where)
-    elif len(bases) == 1:
-        base_point = bases[0]
-    else:
-        raise AreaError(
-            f'{where}: need exactly one base Point feature ("role": "base"), found '
-            f"{len(bases)}; or pass base_latlon"
-        )
-    return grid_polygons(
-        polygons,
-        no_fly,
-        base_point,
-        size=size,
-        heading=heading,
-        name=name,
-        altitude=altitude,
-        drop_unreachable=drop_unreachable,
-    )
+    drawing = Drawing(polygons, no_fly, bases, props, 'base Point feature ("role": "base")')
+    return grid_drawing(drawing, options, default_name)

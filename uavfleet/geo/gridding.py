@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -16,6 +15,7 @@ import numpy.typing as npt
 from uavfleet.core.grid import Cell
 from uavfleet.core.planning import distance_from
 from uavfleet.geo.area import Area
+from uavfleet.geo.drawing import Drawing, DrawnOptions, DrawnPolygon, settings
 from uavfleet.geo.errors import AreaError, check_grid_size
 from uavfleet.geo.frame import GridFrame
 from uavfleet.geo.polygon import points_in_any
@@ -24,14 +24,6 @@ from uavfleet.geo.validity import check_no_fly_inside, valid_polygon
 log = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
-
-
-class DrawnPolygon(NamedTuple):
-    """One drawn polygon: its (lon, lat) rings ``float64 [M, 2]``, exterior first, and where it
-    came from in the file (for messages)."""
-
-    where: str
-    rings: list[FloatArray]
 
 
 def fit_grid(
@@ -79,23 +71,26 @@ def locate_base(
     return Cell(int(row), int(col))
 
 
-def grid_polygons(
-    polygons: list[DrawnPolygon],
-    no_fly: list[DrawnPolygon],
-    base_point: tuple[float, float],
-    *,
-    size: float,
-    heading: float,
-    name: str,
-    altitude: float | None,
-    drop_unreachable: bool,
-) -> Area:
-    """Grid the area ``polygons``: cells whose centre is outside them or inside a ``no_fly``
-    polygon become obstacles; the base is the cell holding ``base_point`` (lat, lon). Every
-    polygon must be valid (:mod:`uavfleet.geo.validity`) and every no-fly zone overlap the area.
-    ``drop_unreachable`` turns free pockets cut off from the base into obstacles (with a
-    warning) instead of raising."""
+def nearest_free_cell(
+    frame: GridFrame, obstacles: npt.NDArray[np.bool_], point: tuple[float, float]
+) -> Cell:
+    """The free cell whose centre is nearest ``point`` (lat, lon); row-major on ties."""
+    free = np.argwhere(~obstacles)
+    rc = frame.latlon_to_rc([point])[0]
+    best = int(np.argmin(np.hypot(*(free + 0.5 - rc).T)))
+    return Cell(int(free[best, 0]), int(free[best, 1]))
+
+
+def grid_drawing(drawing: Drawing, options: DrawnOptions, default_name: str) -> Area:
+    """Grid a drawn area: cells whose centre is outside its polygons or inside a no-fly polygon
+    become obstacles; the base is the cell holding the base point. Every polygon must be valid
+    (:mod:`uavfleet.geo.validity`) and every no-fly zone overlap the area. Without a base (where
+    the drawing allows that), the base is the free cell nearest the first corner of the first
+    area polygon, and a warning says which."""
+    got = settings(drawing, options, default_name)
+    name, size, heading = got.name, got.cell_size_m, got.heading_deg
     where = f"area {name!r}"
+    polygons, no_fly = drawing.polygons, drawing.no_fly
     frame, rows, cols = fit_grid(polygons, size, heading, where)
     area_xy = [project(frame, polygon) for polygon in polygons]
     no_fly_xy = [project(frame, polygon) for polygon in no_fly]
@@ -111,14 +106,29 @@ def grid_polygons(
             f"{where}: no cell centre lies inside the area and outside the no-fly zones; "
             f"the cells ({size:g} m) may be too large for the polygon"
         )
-    base = locate_base(frame, base_point, rows, cols, where)
+    if got.base_point is None:
+        first_lon, first_lat = polygons[0].rings[0][0]
+        base = nearest_free_cell(frame, obstacles, (float(first_lat), float(first_lon)))
+        lat, lon = frame.rc_to_latlon([(base.row + 0.5, base.col + 0.5)])[0]
+        log.warning(
+            "%s: no base in the file; the base is cell [%d, %d] at lat %.7f, lon %.7f, the "
+            "free cell nearest the area's first corner",
+            where,
+            base.row,
+            base.col,
+            lat,
+            lon,
+            extra={"event": {"area": name, "base_cell": list(base)}},
+        )
+    else:
+        base = locate_base(frame, got.base_point, rows, cols, where)
     if obstacles[base]:
         why = "inside a no-fly zone" if blocked[base] else "outside the area polygon"
         raise AreaError(
-            f"{where}: the base point {list(base_point)} falls in cell {list(base)}, whose centre "
-            f"is {why}"
+            f"{where}: the base point {list(got.base_point or ())} falls in cell {list(base)}, "
+            f"whose centre is {why}"
         )
-    if drop_unreachable:
+    if got.drop_unreachable:
         unreachable = ~obstacles & (distance_from(obstacles, base) < 0)
         if unreachable.any():
             count = int(unreachable.sum())
@@ -139,5 +149,5 @@ def grid_polygons(
         obstacles,
         base,
         name,
-        altitude,
+        got.altitude_m,
     )
