@@ -188,6 +188,8 @@ def _wait_for_line(proc: Proc, needle: str, timeout_s: float) -> None:
 class DemoConfig:
     uavs: int = 3
     area: Path = DEFAULT_AREA
+    #: Cell size of a drawn area (GeoJSON, KML), over the file's own or the KML default.
+    cell_size_m: float | None = None
     policy: str = policies.DEFAULT
     faults: list[Fault] = field(default_factory=list)
     time_scale: float = 3.0
@@ -266,6 +268,7 @@ class Fleet:
             cfg.mission,
             "--area",
             str(cfg.area),
+            *(["--cell-size-m", repr(cfg.cell_size_m)] if cfg.cell_size_m is not None else []),
             "--policy",
             cfg.policy,
             "--mesh-daemon",
@@ -398,7 +401,7 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
     from uavfleet.demo.report import mission_summary, read_vehicle_log, write_outputs
     from uavfleet.geo import load_area
 
-    area = load_area(cfg.area)
+    area = load_area(cfg.area, cell_size_m=cfg.cell_size_m)
     if not 1 <= cfg.uavs <= MAX_UAVS:
         raise DemoError(f"--uavs must be in 1..{MAX_UAVS}, got {cfg.uavs}")
     if cfg.time_scale <= 0:
@@ -408,7 +411,7 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
     from uavfleet.onboard.policy_source import load_policy
     from uavfleet.onboard.runner import prepare_grid
 
-    prepare_grid(str(cfg.area), load_policy(cfg.policy))
+    prepare_grid(str(cfg.area), load_policy(cfg.policy), cfg.cell_size_m)
     cfg.mission = cfg.mission or f"demo-{os.getpid()}"
     cfg.out.mkdir(parents=True, exist_ok=True)
     # A fresh start: no flight log, child output or stored map of an earlier run (only what a
@@ -496,7 +499,13 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--uavs", type=int, default=3, help="fleet size (default 3)")
     parser.add_argument(
-        "--area", type=Path, default=DEFAULT_AREA, help=f"area file (default {DEFAULT_AREA.name})"
+        "--area",
+        type=Path,
+        default=DEFAULT_AREA,
+        help=f"area file: origin JSON, GeoJSON, KML or KMZ (default {DEFAULT_AREA.name})",
+    )
+    parser.add_argument(
+        "--cell-size-m", type=float, help="cell size of a drawn area (GeoJSON, KML; KML: 10 m)"
     )
     parser.add_argument(
         "--policy",
@@ -536,6 +545,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = DemoConfig(
         uavs=args.uavs,
         area=args.area,
+        cell_size_m=args.cell_size_m,
         policy=policy,
         faults=parse_faults(args.faults, args.uavs),
         time_scale=args.time_scale,

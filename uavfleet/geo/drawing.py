@@ -15,6 +15,16 @@ from uavfleet.geo.errors import AreaError, finite, latlon_pair
 
 FloatArray = npt.NDArray[np.float64]
 
+#: What a drawn shape is for, by its role (GeoJSON) or name (KML), read by :func:`normal_role`.
+AREA_ROLES = frozenset({"area"})
+NO_FLY_ROLES = frozenset({"no-fly", "nofly", "exclusion", "obstacle"})
+BASE_ROLES = frozenset({"base", "home"})
+
+
+def normal_role(text: str) -> str:
+    """Roles are case-insensitive, and ``_`` or spaces read as ``-``: "No_Fly" is "no-fly"."""
+    return text.strip().lower().replace("_", "-").replace(" ", "-")
+
 
 class DrawnOptions(TypedDict, total=False):
     """Keyword overrides for a drawn area; each one given (not None) wins over the file's own."""

@@ -68,6 +68,16 @@ def latlon_pair(value: Any, what: str, where: str) -> tuple[float, float]:
     return lat, lon
 
 
+def lonlat(value: Any, where: str) -> tuple[float, float]:
+    """A ``[lon, lat, ...]`` position as GeoJSON and KML write them (an altitude is ignored)."""
+    if not isinstance(value, list | tuple) or len(value) < 2:
+        raise AreaError(f"{where}: a position must be [lon, lat], got {value!r}")
+    lon = finite(value[0], "longitude", where)
+    lat = finite(value[1], "latitude", where)
+    check_latlon(lat, lon, "position", where)
+    return lon, lat
+
+
 def check_grid_size(rows: int, cols: int, cell_size_m: float, where: str) -> None:
     """Raise :class:`AreaError` for a grid over :data:`MAX_GRID_SIDE` cells or
     :data:`MAX_EXTENT_M` metres a side."""

@@ -16,15 +16,19 @@ import numpy as np
 import numpy.typing as npt
 
 from uavfleet.geo.area import Area
-from uavfleet.geo.drawing import Drawing, DrawnOptions, DrawnPolygon
-from uavfleet.geo.errors import AreaError, check_latlon, finite
+from uavfleet.geo.drawing import (
+    AREA_ROLES,
+    BASE_ROLES,
+    NO_FLY_ROLES,
+    Drawing,
+    DrawnOptions,
+    DrawnPolygon,
+    normal_role,
+)
+from uavfleet.geo.errors import AreaError, lonlat
 from uavfleet.geo.gridding import grid_drawing
-from uavfleet.geo.validity import check_ring
+from uavfleet.geo.validity import check_ring, check_ring_length
 
-#: Feature roles understood in the GeoJSON form (case-insensitive; ``_`` and spaces read as ``-``).
-AREA_ROLES = frozenset({"area"})
-NO_FLY_ROLES = frozenset({"no-fly", "nofly", "exclusion", "obstacle"})
-BASE_ROLES = frozenset({"base", "home"})
 GEOJSON_TYPES = frozenset({"FeatureCollection", "Feature", "Polygon", "MultiPolygon"})
 
 
@@ -34,7 +38,7 @@ def _role(properties: Mapping[str, Any]) -> str | None:
         return None
     if not isinstance(role, str):
         raise AreaError(f"a feature's role must be a string, got {role!r}")
-    return role.strip().lower().replace("_", "-").replace(" ", "-")
+    return normal_role(role)
 
 
 #: Names an old-style (pre RFC 7946) ``crs`` member may carry for plain WGS84 lon/lat.
@@ -84,24 +88,10 @@ def _features(data: Any) -> list[tuple[Mapping[str, Any], Mapping[str, Any]]]:
     return out
 
 
-def _position(value: Any, where: str) -> tuple[float, float]:
-    if not isinstance(value, list | tuple) or len(value) < 2:
-        raise AreaError(f"{where}: a position must be [lon, lat], got {value!r}")
-    lon = finite(value[0], "longitude", where)
-    lat = finite(value[1], "latitude", where)
-    check_latlon(lat, lon, "position", where)
-    return lon, lat
-
-
 def _ring(value: Any, where: str) -> npt.NDArray[np.float64]:
     """One linear ring as ``float64 [M, 2]`` of (lon, lat), checked closed with 3+ corners."""
-    if not isinstance(value, list) or len(value) < 4:
-        count = len(value) if isinstance(value, list) else 0
-        raise AreaError(
-            f"{where}: a ring needs at least 4 positions (3 corners and the first repeated), "
-            f"got {count}"
-        )
-    ring = np.array([_position(p, where) for p in value], dtype=np.float64)
+    check_ring_length(len(value) if isinstance(value, list) else 0, where)
+    ring = np.array([lonlat(p, where) for p in value], dtype=np.float64)
     check_ring(ring, where)
     return ring
 
@@ -144,7 +134,7 @@ def _classify(
         role = _role(props)
         kind = geometry.get("type")
         if kind == "Point" and (role is None or role in BASE_ROLES):
-            lon, lat = _position(geometry.get("coordinates"), where)
+            lon, lat = lonlat(geometry.get("coordinates"), where)
             bases.append((lat, lon))
         elif kind in ("Polygon", "MultiPolygon") and (role is None or role in AREA_ROLES):
             areas.append((_polygons(geometry, where), props))

@@ -38,6 +38,15 @@ _REASON = re.compile(rf"^(?P<what>[^\[]+)\[(?P<x>{_NUMBER}) (?P<y>{_NUMBER})\]$"
 _MIN_AREA_M2 = 1e-4
 
 
+def check_ring_length(count: int, where: str) -> None:
+    """A ring has at least 4 positions: 3 corners and the first repeated."""
+    if count < 4:
+        raise AreaError(
+            f"{where}: a ring needs at least 4 positions (3 corners and the first repeated), "
+            f"got {count}"
+        )
+
+
 def check_ring(ring: FloatArray, where: str) -> None:
     """A ring ``float64 [M, 2]`` is closed (as RFC 7946 and KML require: the last position
     repeats the first) and has 3 or more distinct corners."""

@@ -60,7 +60,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--uavs", type=positive_int, required=True, help="fleet size N")
     parser.add_argument("--mission", required=True, help="mission name (the mesh key space)")
-    parser.add_argument("--area", required=True, help="area file (origin JSON or GeoJSON)")
+    parser.add_argument(
+        "--area", required=True, help="area file (origin JSON, GeoJSON, KML or KMZ)"
+    )
+    parser.add_argument(
+        "--cell-size-m", type=float, help="cell size of a drawn area (GeoJSON, KML; KML: 10 m)"
+    )
     parser.add_argument(
         "--policy",
         required=True,
@@ -115,6 +120,7 @@ def options_from(args: argparse.Namespace) -> FlyOptions:
         vehicle_id=args.vehicle_id,
         num_agents=args.uavs,
         area=args.area,
+        cell_size_m=args.cell_size_m,
         policy=args.policy,
         mesh=MeshConfig(
             mission=args.mission,

@@ -38,12 +38,14 @@ class FlyOptions:
     vehicle_id: int
     num_agents: int
     area: str
-    """Area file (origin JSON or GeoJSON)."""
+    """Area file (origin JSON, GeoJSON, KML or KMZ)."""
     policy: str
     """Policy folder or ``baseline:NAME``."""
     mesh: MeshConfig
     """How this vehicle joins the map mesh (mission, endpoints, key, lease); :func:`fly` fills in
     its vehicle id, the fleet size and the area's grid shape."""
+    cell_size_m: float | None = None
+    """Cell size of a drawn area (GeoJSON, KML), over the file's own or the KML default."""
     log_path: str | None = None
     signing_key: bytes | None = None
     source_system: int = 254
@@ -57,11 +59,13 @@ class FlyOptions:
     """How often a goto re-sends its position target (a lost one costs this long)."""
 
 
-def prepare_grid(area_path: str, loaded: LoadedPolicy) -> tuple[Area, AgentGrid]:
+def prepare_grid(
+    area_path: str, loaded: LoadedPolicy, cell_size_m: float | None = None
+) -> tuple[Area, AgentGrid]:
     """Load the area and place it on the policy's grid (refusing one that does not fit)."""
     from uavfleet.geo import load_area
 
-    area = load_area(area_path)
+    area = load_area(area_path, cell_size_m=cell_size_m)
     grid = make_grid(
         area.obstacles, area.base_cell, loaded.grid_shape, policy_name=f"policy {loaded.name}"
     )
@@ -75,7 +79,7 @@ async def fly(options: FlyOptions) -> FlightSummary:
     from uavfleet.mavlink import Vehicle
 
     loaded = load_policy(options.policy)
-    area, grid = prepare_grid(options.area, loaded)
+    area, grid = prepare_grid(options.area, loaded, options.cell_size_m)
     cfg = AgentConfig(options.vehicle_id, options.num_agents, options.vehicle, options.flight)
     mesh_cfg = dataclasses.replace(
         options.mesh,
