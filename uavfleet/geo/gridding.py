@@ -71,14 +71,45 @@ def locate_base(
     return Cell(int(row), int(col))
 
 
-def nearest_free_cell(
-    frame: GridFrame, obstacles: npt.NDArray[np.bool_], point: tuple[float, float]
+def default_base(
+    frame: GridFrame, obstacles: npt.NDArray[np.bool_], corner: FloatArray, name: str
 ) -> Cell:
-    """The free cell whose centre is nearest ``point`` (lat, lon); row-major on ties."""
+    """The base of a drawing that has none: the free cell whose centre is nearest ``corner``
+    (lon, lat; the first corner of the area's outer boundary), row-major on ties. A warning
+    says which cell it is and where."""
     free = np.argwhere(~obstacles)
-    rc = frame.latlon_to_rc([point])[0]
-    best = int(np.argmin(np.hypot(*(free + 0.5 - rc).T)))
-    return Cell(int(free[best, 0]), int(free[best, 1]))
+    rc = frame.latlon_to_rc([(float(corner[1]), float(corner[0]))])[0]
+    row, col = free[int(np.argmin(np.hypot(*(free + 0.5 - rc).T)))]
+    base = Cell(int(row), int(col))
+    lat, lon = frame.rc_to_latlon([(base.row + 0.5, base.col + 0.5)])[0]
+    log.warning(
+        "area %r: no base in the file; the base is cell [%d, %d] at lat %.7f, lon %.7f, the free "
+        "cell nearest the area's first corner",
+        name,
+        base.row,
+        base.col,
+        lat,
+        lon,
+        extra={"event": {"area": name, "base_cell": list(base)}},
+    )
+    return base
+
+
+def dropped_unreachable(
+    obstacles: npt.NDArray[np.bool_], base: Cell, name: str
+) -> npt.NDArray[np.bool_]:
+    """``obstacles`` with the free cells cut off from the base turned into obstacles, with a
+    warning that counts them."""
+    unreachable = ~obstacles & (distance_from(obstacles, base) < 0)
+    if unreachable.any():
+        count = int(unreachable.sum())
+        log.warning(
+            "area %r: %d free cells cut off from the base become obstacles",
+            name,
+            count,
+            extra={"event": {"area": name, "dropped_cells": count}},
+        )
+    return obstacles | unreachable
 
 
 def grid_drawing(drawing: Drawing, options: DrawnOptions, default_name: str) -> Area:
@@ -107,19 +138,7 @@ def grid_drawing(drawing: Drawing, options: DrawnOptions, default_name: str) -> 
             f"the cells ({size:g} m) may be too large for the polygon"
         )
     if got.base_point is None:
-        first_lon, first_lat = polygons[0].rings[0][0]
-        base = nearest_free_cell(frame, obstacles, (float(first_lat), float(first_lon)))
-        lat, lon = frame.rc_to_latlon([(base.row + 0.5, base.col + 0.5)])[0]
-        log.warning(
-            "%s: no base in the file; the base is cell [%d, %d] at lat %.7f, lon %.7f, the "
-            "free cell nearest the area's first corner",
-            where,
-            base.row,
-            base.col,
-            lat,
-            lon,
-            extra={"event": {"area": name, "base_cell": list(base)}},
-        )
+        base = default_base(frame, obstacles, polygons[0].rings[0][0], name)
     else:
         base = locate_base(frame, got.base_point, rows, cols, where)
     if obstacles[base]:
@@ -129,16 +148,7 @@ def grid_drawing(drawing: Drawing, options: DrawnOptions, default_name: str) -> 
             f"whose centre is {why}"
         )
     if got.drop_unreachable:
-        unreachable = ~obstacles & (distance_from(obstacles, base) < 0)
-        if unreachable.any():
-            count = int(unreachable.sum())
-            log.warning(
-                "%s: %d free cells cut off from the base become obstacles",
-                where,
-                count,
-                extra={"event": {"area": name, "dropped_cells": count}},
-            )
-            obstacles |= unreachable
+        obstacles = dropped_unreachable(obstacles, base, name)
     return Area(
         frame.origin_lat_deg,
         frame.origin_lon_deg,
