@@ -4,6 +4,9 @@ one small area the tests share."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 from pyproj import Geod
@@ -34,3 +37,18 @@ def paddock(heading=20.0, lat=51.5, lon=-0.12) -> Area:
     obstacles = np.zeros((5, 7), dtype=bool)
     obstacles[1:3, 3] = True
     return Area(lat, lon, 12.5, 5, 7, heading, obstacles, (4, 0), name="paddock")
+
+
+#: ``uavfleet fly`` but for its area: bad input must stop it before it connects to anything.
+FLY = "fly --vehicle udpin:127.0.0.1:14999 --id 0 --uavs 1 --mission m --policy baseline:greedy"
+
+
+def uavfleet(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    """The CLI in a fresh interpreter, as a user runs it from ``cwd``."""
+    return subprocess.run(
+        [sys.executable, "-m", "uavfleet", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )

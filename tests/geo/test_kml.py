@@ -5,8 +5,6 @@ from __future__ import annotations
 import json
 import logging
 import re
-import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
@@ -14,7 +12,7 @@ import numpy as np
 import pytest
 import shapely
 
-from tests.geo.helpers import GEOD, offset
+from tests.geo.helpers import FLY, GEOD, offset, uavfleet
 from tests.geo.test_geojson import EXPECTED, L_SHAPE, ORIGIN, SQUARE, TRIANGLE, field, grid
 from uavfleet.geo import AreaError, area_from_geojson, load_area
 from uavfleet.geo.kml import DEFAULT_CELL_SIZE_M
@@ -270,31 +268,9 @@ def test_bad_kmz_archives(tmp_path):
         load_area(broken)
 
 
-def uavfleet(*args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "uavfleet", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
-
-
 def test_fly_refuses_a_bad_cell_size_on_one_line(tmp_path):
     write(tmp_path, "field.kml", L_FIELD)
-    fly = ["fly", "--vehicle", "udpin:127.0.0.1:14999", "--id", "0", "--uavs", "1"]
-    result = uavfleet(
-        *fly,
-        "--mission",
-        "m",
-        "--policy",
-        "baseline:greedy",
-        "--area",
-        "field.kml",
-        "--cell-size-m",
-        "-1",
-        cwd=tmp_path,
-    )
+    result = uavfleet(*FLY.split(), "--area", "field.kml", "--cell-size-m", "-1", cwd=tmp_path)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr.strip().splitlines() == [
         "error: field.kml: area 'L-field': cell_size_m must be positive, got -1.0"

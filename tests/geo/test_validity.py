@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 
 import pytest
 
-from tests.geo.helpers import offset
+from tests.geo.helpers import FLY, offset, uavfleet
 from tests.geo.test_geojson import feature, grid, ring
 from uavfleet.geo import AreaError, area_from_geojson, load_area
 
@@ -167,35 +165,12 @@ def test_rings_too_short_unclosed_or_degenerate_are_refused_naming_the_file(tmp_
 
 @pytest.mark.parametrize(
     "command",
-    [
-        [
-            "fly",
-            "--vehicle",
-            "udpin:127.0.0.1:14999",
-            "--id",
-            "0",
-            "--uavs",
-            "1",
-            "--mission",
-            "m",
-            "--policy",
-            "baseline:greedy",
-            "--area",
-            "bad.geojson",
-        ],
-        ["demo", "--area", "bad.geojson", "--out", "out"],
-    ],
+    [[*FLY.split(), "--area", "bad.geojson"], ["demo", "--area", "bad.geojson", "--out", "out"]],
     ids=["fly", "demo"],
 )
 def test_the_cli_refuses_a_bow_tie_on_one_line_with_exit_2(tmp_path, command):
     (tmp_path / "bad.geojson").write_text(json.dumps(area(BOW_TIE)))
-    result = subprocess.run(
-        [sys.executable, "-m", "uavfleet", *command],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    result = uavfleet(*command, cwd=tmp_path)
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in result.stderr
