@@ -164,8 +164,8 @@ def drawing_from_kml(data: bytes) -> Drawing:
         where = f"KML placemark {i} {name!r}"
         shapes = _shapes(placemark.kml_geometry, where)
         points = [s for s in shapes if isinstance(s, kml_geometry.Point)]
-        rings = [s for s in shapes if isinstance(s, kml_geometry.Polygon)]
-        if points and (rings or not _is(role, BASE_ROLES)):
+        kml_polygons = [s for s in shapes if isinstance(s, kml_geometry.Polygon)]
+        if points and (kml_polygons or not _is(role, BASE_ROLES)):
             raise AreaError(
                 f"{where}: a point is only understood as the base, alone in a placemark "
                 "named 'base'"
@@ -177,8 +177,8 @@ def drawing_from_kml(data: bytes) -> Drawing:
             lon, lat = positions[0]
             bases.append((lat, lon))
         labelled = [
-            _polygon(p, f"{where}, polygon {j}" if len(rings) > 1 else where)
-            for j, p in enumerate(rings)
+            _polygon(p, f"{where}, polygon {j}" if len(kml_polygons) > 1 else where)
+            for j, p in enumerate(kml_polygons)
         ]
         if labelled and _is(role, NO_FLY_ROLES):
             no_fly.extend(labelled)
