@@ -17,9 +17,8 @@ from tests.geo.test_geojson import EXPECTED, L_SHAPE, ORIGIN, SQUARE, TRIANGLE, 
 from uavfleet.geo import AreaError, area_from_geojson, load_area
 from uavfleet.geo.kml import DEFAULT_CELL_SIZE_M
 
-GOOGLE_EARTH = Path("/work/shared/data/kml/google-earth-polygon.kml")
-if not GOOGLE_EARTH.exists():  # a clone beside shared/ rather than this machine's layout
-    GOOGLE_EARTH = Path(__file__).resolve().parents[3] / "shared/data/kml/google-earth-polygon.kml"
+#: shared/ lies beside the checkout (in CI too): the file exactly as Google Earth saved it.
+GOOGLE_EARTH = Path(__file__).resolve().parents[3] / "shared/data/kml/google-earth-polygon.kml"
 needs_google_earth = pytest.mark.skipif(
     not GOOGLE_EARTH.exists(), reason="shared/data/kml is not beside this checkout"
 )
