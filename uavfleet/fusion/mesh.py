@@ -43,6 +43,7 @@ from uavfleet.fusion.codec import (
 )
 from uavfleet.fusion.config import MeshConfig, MeshError
 from uavfleet.fusion.keys import MissionKeys
+from uavfleet.fusion.membership import Membership
 from uavfleet.fusion.merge import apply_delta, would_change
 from uavfleet.fusion.query import query_bodies
 from uavfleet.fusion.session import AsyncSession
@@ -107,22 +108,11 @@ class Mesh:
         self._last_seq: dict[tuple[int, int], int] = {}
         self._last_seen: dict[int, float] = {}
         self._states: dict[int, VehicleState] = {}
-        # Membership (see docs/zenoh.md): a liveliness token alone proves nothing (tokens are
-        # not signed); a vehicle is a member once its token is present AND a message from it
-        # passed the mission's checks (its MAC, with a key) since it was last lost. A message
-        # no newer than what it sent before that loss (a replay) does not count. A member is
-        # lost when its token goes or when it has sent nothing for silence_s (a foreign token
-        # on the same key expression would otherwise hide a vanished vehicle).
-        self._members: set[int] = set()
-        self._tokens: set[int] = set()
-        self._heard: set[int] = set()
-        self._heard_at: dict[int, float] = {}
-        self._newest: dict[int, int] = {}
-        self._floor: dict[int, int] = {}
+        self._membership = Membership(
+            self.node, self.silence_s, on_admit=self._admitted, on_lose=self._lost
+        )
         self.daemons: set[str] = set()
         self._claims = ClaimTable()
-        self._lost_callbacks: list[Callable[[int], None]] = []
-        self._joined_callbacks: list[Callable[[int], None]] = []
         self._changed_callbacks: list[Callable[[], None]] = []
         self._return_requested = False
         self._last_drop_log: dict[str, float] = {}
@@ -302,7 +292,7 @@ class Mesh:
             if self._fusion is not None:
                 self._publish(self.keys.snapshot(self.node), self._fusion)
                 self.counters["snapshots_sent"] += 1
-            self._lapse_silent()
+            self._membership.lapse_silent()
 
     # ------------------------------------------------------------------ vehicle API
 
@@ -364,23 +354,23 @@ class Mesh:
     def members(self) -> set[int]:
         """Vehicles whose liveliness token is present and that have been heard from in an
         authenticated message since they were last lost (not counting this one)."""
-        return set(self._members)
+        return set(self._membership.members)
 
     @property
     def peers(self) -> dict[int, PeerInfo]:
         """Other vehicles this node has heard a state from."""
         return {
-            vid: PeerInfo(state, self._last_seen.get(vid, 0.0), vid in self._members)
+            vid: PeerInfo(state, self._last_seen.get(vid, 0.0), vid in self._membership.members)
             for vid, state in self._states.items()
         }
 
     def on_member_lost(self, callback: Callable[[int], None]) -> None:
         """``callback(vehicle_id)`` on the loop when a member's liveliness token goes or it has
         been silent for :attr:`silence_s`."""
-        self._lost_callbacks.append(callback)
+        self._membership.lost_callbacks.append(callback)
 
     def on_member_joined(self, callback: Callable[[int], None]) -> None:
-        self._joined_callbacks.append(callback)
+        self._membership.joined_callbacks.append(callback)
 
     def on_map_changed(self, callback: Callable[[], None]) -> None:
         """``callback()`` on the loop whenever a received delta or snapshot changed the map."""
@@ -390,14 +380,9 @@ class Mesh:
         vid = self.keys.vehicle_of(key)
         if vid is None or vid == self.config.vehicle_id:
             return
-        if alive:
-            if vid not in self._tokens:
-                self._tokens.add(vid)
-                self.push_snapshot()  # signed: lets it hear us; anti-entropy for what it missed
-            self._admit(vid)
-            return
-        self._tokens.discard(vid)
-        self._lose(vid, "token gone")
+        if alive and vid not in self._membership.tokens:
+            self.push_snapshot()  # signed: lets it hear us; anti-entropy for what it missed
+        self._membership.token(vid, alive)
 
     @property
     def silence_s(self) -> float:
@@ -405,45 +390,14 @@ class Mesh:
         the link lease (like the lease, set ``snapshot_period_s`` fleet-wide)."""
         return 3 * self.config.snapshot_period_s + self.config.lease_s
 
-    def _lapse_silent(self) -> None:
-        now = time.monotonic()
-        for vid in sorted(self._members):
-            if now - self._heard_at.get(vid, now) > self.silence_s:
-                self._lose(vid, "silent")
+    def _admitted(self, vid: int) -> None:
+        self._claims.set_alive(vid, True)
+        self.push_snapshot()
 
-    def _lose(self, vid: int, why: str) -> None:
-        """Forget that ``vid`` was heard: it must send something newer to be a member again."""
-        self._heard.discard(vid)
-        self._floor[vid] = self._newest.get(vid, -1)
-        if vid not in self._members:
-            return
-        self._members.discard(vid)
+    def _lost(self, vid: int) -> None:
         self._claims.set_alive(vid, False)
         for kind in Kind:  # a restarted vehicle may start a fresh sequence
             self._last_seq.pop((vid, kind), None)
-        log.info("mesh member lost", extra={"event": {"peer": vid, "node": self.node, "why": why}})
-        for cb in self._lost_callbacks:
-            cb(vid)
-
-    def _heard_from(self, msg: Message) -> None:
-        """An accepted message from ``msg.sender``: it may make that vehicle a member."""
-        vid = msg.sender
-        if vid == codec.SENDER_INFRA:
-            return
-        self._newest[vid] = max(self._newest.get(vid, -1), msg.seq)
-        if msg.seq > self._floor.get(vid, -1):
-            self._heard.add(vid)
-            self._heard_at[vid] = time.monotonic()
-            self._admit(vid)
-
-    def _admit(self, vid: int) -> None:
-        if vid in self._members or vid not in self._tokens or vid not in self._heard:
-            return
-        self._members.add(vid)
-        self._claims.set_alive(vid, True)
-        self.push_snapshot()
-        for cb in self._joined_callbacks:
-            cb(vid)
 
     def _on_daemon(self, key: str, alive: bool) -> None:
         node = key.rsplit("/", 1)[-1]
@@ -487,7 +441,8 @@ class Mesh:
         except Exception as exc:  # a bug here must not kill the subscriber: count and log
             self._drop("error", key, repr(exc))
             return False
-        self._heard_from(msg)
+        if msg.sender != codec.SENDER_INFRA:
+            self._membership.heard(msg.sender, msg.seq)
         if changed:
             for cb in self._changed_callbacks:
                 cb()
@@ -561,11 +516,11 @@ class Mesh:
         explored = int(self._fusion.explored.sum()) if self._fusion is not None else 0
         cells = self._fusion.explored.size if self._fusion is not None else 0
         vehicles: dict[str, Any] = {}
-        for vid in sorted((set(self._last_seen) | self._members) - {codec.SENDER_INFRA}):
+        for vid in sorted((set(self._last_seen) | self._membership.members) - {codec.SENDER_INFRA}):
             state = self._states.get(vid)
             seen = self._last_seen.get(vid)
             vehicles[str(vid)] = {
-                "alive": vid in self._members,
+                "alive": vid in self._membership.members,
                 "last_seen_ago_s": round(now - seen, 3) if seen is not None else None,
                 "cell": list(state.cell) if state else None,
                 "target": list(state.target) if state and state.target else None,
