@@ -37,11 +37,11 @@ from uavfleet.fusion.codec import (
     CommandMsg,
     DecodeError,
     Delta,
-    Kind,
     Message,
     VehicleState,
 )
 from uavfleet.fusion.config import MeshConfig, MeshError
+from uavfleet.fusion.intake import Intake
 from uavfleet.fusion.keys import MissionKeys
 from uavfleet.fusion.membership import Membership
 from uavfleet.fusion.merge import apply_delta, would_change
@@ -49,8 +49,6 @@ from uavfleet.fusion.query import query_bodies
 from uavfleet.fusion.session import AsyncSession
 
 log = logging.getLogger(__name__)
-
-_DROP_LOG_PERIOD_S = 5.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,9 +102,6 @@ class Mesh:
         self._fusion = initial
         # Microseconds since the epoch: a restarted node keeps its sequence increasing.
         self._seq = time.time_ns() // 1000
-        #: Newest sequence number accepted per (sender, kind), and when each sender was last heard.
-        self._last_seq: dict[tuple[int, int], int] = {}
-        self._last_seen: dict[int, float] = {}
         self._states: dict[int, VehicleState] = {}
         self._membership = Membership(
             self.node, self.silence_s, on_admit=self._admitted, on_lose=self._lost
@@ -115,7 +110,6 @@ class Mesh:
         self._claims = ClaimTable()
         self._changed_callbacks: list[Callable[[], None]] = []
         self._return_requested = False
-        self._last_drop_log: dict[str, float] = {}
         self.counters: dict[str, int] = {
             "received": 0,
             "dropped": 0,
@@ -125,6 +119,9 @@ class Mesh:
             "snapshots_sent": 0,
             "queries_answered": 0,
         }
+        self._intake = Intake(
+            self.keys, config.key, config.vehicle_id, self.node, self.counters, self._route
+        )
         #: Bumped on every change to the fused map (the daemon persists when it moves).
         self.version = 0
         self._push = asyncio.Event()
@@ -360,7 +357,9 @@ class Mesh:
     def peers(self) -> dict[int, PeerInfo]:
         """Other vehicles this node has heard a state from."""
         return {
-            vid: PeerInfo(state, self._last_seen.get(vid, 0.0), vid in self._membership.members)
+            vid: PeerInfo(
+                state, self._intake.last_seen.get(vid, 0.0), vid in self._membership.members
+            )
             for vid, state in self._states.items()
         }
 
@@ -396,8 +395,7 @@ class Mesh:
 
     def _lost(self, vid: int) -> None:
         self._claims.set_alive(vid, False)
-        for kind in Kind:  # a restarted vehicle may start a fresh sequence
-            self._last_seq.pop((vid, kind), None)
+        self._intake.forget(vid)
 
     def _on_daemon(self, key: str, alive: bool) -> None:
         node = key.rsplit("/", 1)[-1]
@@ -411,36 +409,14 @@ class Mesh:
 
     # ------------------------------------------------------------------ receiving
 
-    def _drop(self, reason: str, key: str, detail: str) -> None:
-        self.counters["dropped"] += 1
-        name = f"dropped_{reason}"
-        self.counters[name] = self.counters.get(name, 0) + 1
-        now = time.monotonic()
-        if now - self._last_drop_log.get(reason, -_DROP_LOG_PERIOD_S) >= _DROP_LOG_PERIOD_S:
-            self._last_drop_log[reason] = now
-            log.warning(
-                "mesh dropped a message (%s) on %s: %s (%d so far)",
-                reason,
-                key,
-                detail,
-                self.counters[name],
-                extra={"event": {"reason": reason, "key": key, "node": self.node}},
-            )
-
     def _on_sample(self, key: str, payload: bytes) -> bool:
-        """Decode, check and apply one message; True if it changed the map. Never raises."""
+        """Take in one message (see :mod:`~uavfleet.fusion.intake`); True if it changed the map."""
         if self._closed:
             return False
-        self.counters["received"] += 1
-        try:
-            msg = codec.decode(payload, self.config.mission, self.config.key)
-            changed = self._apply(key, msg)
-        except DecodeError as exc:
-            self._drop(exc.reason, key, str(exc))
+        passed = self._intake.accept(key, payload)
+        if passed is None:
             return False
-        except Exception as exc:  # a bug here must not kill the subscriber: count and log
-            self._drop("error", key, repr(exc))
-            return False
+        msg, changed = passed
         if msg.sender != codec.SENDER_INFRA:
             self._membership.heard(msg.sender, msg.seq)
         if changed:
@@ -448,33 +424,10 @@ class Mesh:
                 cb()
         return changed
 
-    def _fresh(self, msg: Message) -> bool:
-        self._last_seen[msg.sender] = time.monotonic()
-        if msg.seq <= self._last_seq.get((msg.sender, msg.kind), -1):
-            return False
-        self._last_seq[(msg.sender, msg.kind)] = msg.seq
-        return True
-
-    def _apply(self, key: str, msg: Message) -> bool:
-        expect = {
-            Kind.STATE: "state",
-            Kind.DELTA: "delta",
-            Kind.CLAIM: "claim",
-            Kind.SNAPSHOT: "snapshot",
-            Kind.COMMAND: "command",
-        }.get(msg.kind)
-        if expect is None or f"/{expect}" not in key:
-            raise DecodeError("key", f"a {msg.kind.name} message on {key}")
-        if (
-            msg.kind in (Kind.STATE, Kind.DELTA, Kind.CLAIM)
-            and self.keys.vehicle_of(key) != msg.sender
-        ):
-            raise DecodeError("key", f"vehicle {msg.sender} publishing on {key}")
-        if msg.sender == self.config.vehicle_id:
-            raise DecodeError("self", "a message under this vehicle's own id")
+    def _route(self, msg: Message) -> bool:
+        """Apply a message that passed the intake's checks; True if it changed the map."""
         body = msg.body
         if isinstance(body, Delta):
-            self._fresh(msg)  # deltas are idempotent: replays are merged harmlessly
             changed = self._merge_delta(msg.sender, body)
             self.counters["deltas_merged"] += 1
             return changed
@@ -486,8 +439,6 @@ class Mesh:
             changed = self.merge(body)
             self.counters["snapshots_merged"] += 1
             return changed
-        if not self._fresh(msg):
-            raise DecodeError("stale", f"{msg.kind.name} seq {msg.seq} from {msg.sender}")
         if isinstance(body, VehicleState):
             self._states[msg.sender] = body
         elif isinstance(body, Claim):
@@ -516,9 +467,11 @@ class Mesh:
         explored = int(self._fusion.explored.sum()) if self._fusion is not None else 0
         cells = self._fusion.explored.size if self._fusion is not None else 0
         vehicles: dict[str, Any] = {}
-        for vid in sorted((set(self._last_seen) | self._membership.members) - {codec.SENDER_INFRA}):
+        for vid in sorted(
+            (set(self._intake.last_seen) | self._membership.members) - {codec.SENDER_INFRA}
+        ):
             state = self._states.get(vid)
-            seen = self._last_seen.get(vid)
+            seen = self._intake.last_seen.get(vid)
             vehicles[str(vid)] = {
                 "alive": vid in self._membership.members,
                 "last_seen_ago_s": round(now - seen, 3) if seen is not None else None,
@@ -558,6 +511,6 @@ class Mesh:
             self.config.mission,
             self.config.key,
             timeout_s,
-            on_reject=lambda key, exc: self._drop(exc.reason, key, str(exc)),
+            on_reject=lambda key, exc: self._intake.drop(exc.reason, key, str(exc)),
         )
         return infos
