@@ -45,6 +45,7 @@ from uavfleet.fusion.intake import Intake
 from uavfleet.fusion.keys import MissionKeys
 from uavfleet.fusion.membership import Membership
 from uavfleet.fusion.merge import apply_delta, would_change
+from uavfleet.fusion.outbox import Outbox
 from uavfleet.fusion.query import query_bodies
 from uavfleet.fusion.session import AsyncSession
 
@@ -88,7 +89,6 @@ class Mesh:
         self.keys = MissionKeys(config.mission)
         self._session = session
         self.node = f"v{config.vehicle_id}" if config.vehicle_id is not None else f"d{session.zid}"
-        self._sender_id = codec.SENDER_INFRA if config.vehicle_id is None else config.vehicle_id
         if initial is None and config.shape is not None and config.num_agents is not None:
             initial = FusionMap.empty(config.shape, config.num_agents)
         if initial is not None and (
@@ -100,8 +100,6 @@ class Mesh:
                 f"{config.shape} for {config.num_agents}"
             )
         self._fusion = initial
-        # Microseconds since the epoch: a restarted node keeps its sequence increasing.
-        self._seq = time.time_ns() // 1000
         self._states: dict[int, VehicleState] = {}
         self._membership = Membership(
             self.node, self.silence_s, on_admit=self._admitted, on_lose=self._lost
@@ -119,6 +117,8 @@ class Mesh:
             "snapshots_sent": 0,
             "queries_answered": 0,
         }
+        sender = codec.SENDER_INFRA if config.vehicle_id is None else config.vehicle_id
+        self._outbox = Outbox(session, config.mission, sender, config.key, self.counters)
         self._intake = Intake(
             self.keys, config.key, config.vehicle_id, self.node, self.counters, self._route
         )
@@ -199,17 +199,6 @@ class Mesh:
             raise MeshError("only a vehicle node records visits, state and claims")
         return self.config.vehicle_id
 
-    def _next_seq(self) -> int:
-        self._seq += 1
-        return self._seq
-
-    def _publish(self, key: str, body: codec.Body) -> None:
-        data = codec.encode(
-            self.config.mission, self._sender_id, self._next_seq(), body, self.config.key
-        )
-        self._session.put(key, data)
-        self.counters["published"] += 1
-
     def record_visit(self, cell: tuple[int, int]) -> bool:
         """Mark ``cell`` visited by this vehicle and publish the delta; True if it was new."""
         return self.record_visits([cell]) > 0
@@ -226,7 +215,7 @@ class Mesh:
         if triples:
             self.version += 1
             body = Delta(fmap.shape, fmap.num_agents, codec.delta_cells(triples))
-            self._publish(self.keys.delta(vid), body)
+            self._outbox.put(self.keys.delta(vid), body)
         return new
 
     def record_obstacles(self, cells: Sequence[tuple[int, int]]) -> int:
@@ -245,7 +234,7 @@ class Mesh:
             body = Delta(
                 fmap.shape, fmap.num_agents, codec.delta_cells([]), codec.obstacle_cells(new)
             )
-            self._publish(self.keys.delta(vid), body)
+            self._outbox.put(self.keys.delta(vid), body)
         return len(new)
 
     def merge(self, other: FusionMap) -> bool:
@@ -287,7 +276,7 @@ class Mesh:
                     await self._push.wait()
             self._push.clear()
             if self._fusion is not None:
-                self._publish(self.keys.snapshot(self.node), self._fusion)
+                self._outbox.put(self.keys.snapshot(self.node), self._fusion)
                 self.counters["snapshots_sent"] += 1
             self._membership.lapse_silent()
 
@@ -296,7 +285,7 @@ class Mesh:
     def publish_state(self, state: VehicleState) -> None:
         if state.vehicle_id != self._vehicle():
             raise MeshError(f"state of vehicle {state.vehicle_id} published by {self._vehicle()}")
-        self._publish(self.keys.state(state.vehicle_id), state)
+        self._outbox.put(self.keys.state(state.vehicle_id), state)
 
     def claim(self, cell: tuple[int, int], *, priority: int = 0) -> bool:
         """Claim ``cell`` as this vehicle's next one; False if a live peer holds a winning claim.
@@ -311,19 +300,16 @@ class Mesh:
             raise MeshError(f"claim priority {priority} out of range")
         if not self._claims.holds(vid, target, priority):
             return False
-        seq = self._next_seq()
+        seq = self._outbox.next_seq()
         self._claims.update(vid, seq, target, priority)
-        data = codec.encode(self.config.mission, vid, seq, Claim(target, priority), self.config.key)
-        self._session.put(self.keys.claim(vid), data)
-        self.counters["published"] += 1
+        self._outbox.put(self.keys.claim(vid), Claim(target, priority), seq=seq)
         return True
 
     def release_claim(self) -> None:
         vid = self._vehicle()
-        seq = self._next_seq()
+        seq = self._outbox.next_seq()
         self._claims.update(vid, seq, None, 0)
-        data = codec.encode(self.config.mission, vid, seq, Claim(None), self.config.key)
-        self._session.put(self.keys.claim(vid), data)
+        self._outbox.put(self.keys.claim(vid), Claim(None), seq=seq, count=False)
 
     def claimed_by_others(self) -> set[Cell]:
         """Cells that live peers claim and win (exclude them when choosing where to go)."""
@@ -339,7 +325,7 @@ class Mesh:
         if target is None or target == self.config.vehicle_id:
             self._return_requested = True
         to = codec.SENDER_INFRA if target is None else target
-        self._publish(self.keys.command, CommandMsg(Command.RETURN, to))
+        self._outbox.put(self.keys.command, CommandMsg(Command.RETURN, to))
 
     @property
     def return_requested(self) -> bool:
@@ -455,10 +441,7 @@ class Mesh:
     def _on_snapshot_query(self, query: zenoh.Query) -> None:
         if self._fusion is None:
             return
-        data = codec.encode(
-            self.config.mission, self._sender_id, self._next_seq(), self._fusion, self.config.key
-        )
-        query.reply(self.keys.snapshot(self.node), data)
+        query.reply(self.keys.snapshot(self.node), self._outbox.encode(self._fusion))
         self.counters["queries_answered"] += 1
 
     def info(self) -> dict[str, Any]:
@@ -497,10 +480,7 @@ class Mesh:
         }
 
     def _on_info_query(self, query: zenoh.Query) -> None:
-        data = codec.encode(
-            self.config.mission, self._sender_id, self._next_seq(), self.info(), self.config.key
-        )
-        query.reply(self.keys.info(self.node), data)
+        query.reply(self.keys.info(self.node), self._outbox.encode(self.info()))
 
     async def query_info(self, timeout_s: float) -> list[dict[str, Any]]:
         """Every node's :meth:`info`, from its ``info/<node>`` queryable."""
