@@ -28,8 +28,9 @@ from typing import Any
 import zenoh
 
 from uavfleet.core.fusion import FusionMap
-from uavfleet.core.grid import Cell, in_bounds
+from uavfleet.core.grid import Cell
 from uavfleet.fusion import codec
+from uavfleet.fusion import merge as maps
 from uavfleet.fusion.claims import ClaimTable
 from uavfleet.fusion.codec import (
     Claim,
@@ -44,7 +45,6 @@ from uavfleet.fusion.config import MeshConfig, MeshError
 from uavfleet.fusion.intake import Intake
 from uavfleet.fusion.keys import MissionKeys
 from uavfleet.fusion.membership import Membership
-from uavfleet.fusion.merge import apply_delta, would_change
 from uavfleet.fusion.outbox import Outbox
 from uavfleet.fusion.query import query_bodies
 from uavfleet.fusion.session import AsyncSession
@@ -205,37 +205,23 @@ class Mesh:
 
     def record_visits(self, cells: Sequence[tuple[int, int]]) -> int:
         """Several visits in one delta message; returns how many cells were new to this map."""
-        vid, fmap = self._vehicle(), self.fusion
-        new, triples = 0, []
-        for cell in cells:
-            if not in_bounds(fmap.shape, cell):
-                raise MeshError(f"cell {tuple(cell)} is outside the {fmap.shape} grid")
-            new += fmap.visit(vid, (int(cell[0]), int(cell[1])))
-            triples.append((int(cell[0]), int(cell[1]), int(fmap.visits[vid][cell[0], cell[1]])))
-        if triples:
-            self.version += 1
-            body = Delta(fmap.shape, fmap.num_agents, codec.delta_cells(triples))
-            self._outbox.put(self.keys.delta(vid), body)
+        vid = self._vehicle()
+        new, body = maps.record_visits(self.fusion, vid, cells)
+        self._publish_delta(vid, body)
         return new
 
     def record_obstacles(self, cells: Sequence[tuple[int, int]]) -> int:
         """Obstacles this vehicle sensed (e.g. from :meth:`FusionMap.sense`'s result): OR them
         into its map and publish the new ones in one signed delta; returns how many were new."""
-        vid, fmap = self._vehicle(), self.fusion
-        new = []
-        for cell in cells:
-            if not in_bounds(fmap.shape, cell):
-                raise MeshError(f"cell {tuple(cell)} is outside the {fmap.shape} grid")
-            if not fmap.obstacles[cell[0], cell[1]]:
-                fmap.obstacles[cell[0], cell[1]] = True
-                new.append((int(cell[0]), int(cell[1])))
-        if new:
+        vid = self._vehicle()
+        new, body = maps.record_obstacles(self.fusion, cells)
+        self._publish_delta(vid, body)
+        return new
+
+    def _publish_delta(self, vid: int, body: Delta | None) -> None:
+        if body is not None:
             self.version += 1
-            body = Delta(
-                fmap.shape, fmap.num_agents, codec.delta_cells([]), codec.obstacle_cells(new)
-            )
             self._outbox.put(self.keys.delta(vid), body)
-        return len(new)
 
     def merge(self, other: FusionMap) -> bool:
         """Fold a map in (e.g. from the daemon's store); True if anything changed."""
@@ -243,7 +229,7 @@ class Mesh:
             self._fusion = other.copy()
             self.version += 1
             return True
-        changed = would_change(self._fusion, other)
+        changed = maps.would_change(self._fusion, other)
         if changed:
             self._fusion.merge(other)
             self.version += 1
@@ -252,7 +238,7 @@ class Mesh:
     def _merge_delta(self, sender: int, delta: Delta) -> bool:
         if self._fusion is None:  # an observer learns the grid from the first message
             self._fusion = FusionMap.empty(delta.shape, delta.num_agents)
-        changed = apply_delta(self._fusion, sender, delta)
+        changed = maps.apply_delta(self._fusion, sender, delta)
         if changed:
             self.version += 1
         return changed
