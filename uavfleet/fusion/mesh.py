@@ -20,7 +20,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import time
 from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -48,6 +47,7 @@ from uavfleet.fusion.membership import Membership
 from uavfleet.fusion.outbox import Outbox
 from uavfleet.fusion.query import query_bodies
 from uavfleet.fusion.session import AsyncSession
+from uavfleet.fusion.status import vehicle_rows
 
 log = logging.getLogger(__name__)
 
@@ -432,25 +432,12 @@ class Mesh:
 
     def info(self) -> dict[str, Any]:
         """This node's view: members, last seen, map size, counters (for ``mesh status``)."""
-        now = time.monotonic()
         explored = int(self._fusion.explored.sum()) if self._fusion is not None else 0
         cells = self._fusion.explored.size if self._fusion is not None else 0
-        vehicles: dict[str, Any] = {}
-        for vid in sorted(
-            (set(self._intake.last_seen) | self._membership.members) - {codec.SENDER_INFRA}
-        ):
-            state = self._states.get(vid)
-            seen = self._intake.last_seen.get(vid)
-            vehicles[str(vid)] = {
-                "alive": vid in self._membership.members,
-                "last_seen_ago_s": round(now - seen, 3) if seen is not None else None,
-                "cell": list(state.cell) if state else None,
-                "target": list(state.target) if state and state.target else None,
-                "mode": state.mode if state else None,
-                "battery_pct": state.battery_pct if state else None,
-                "phase": state.phase if state else None,
-                "claim": list(c) if (c := self.claim_of(vid)) else None,
-            }
+        members, seen = self._membership.members, self._intake.last_seen
+        vehicles = vehicle_rows(
+            (set(seen) | members) - {codec.SENDER_INFRA}, self._states, seen, members, self.claim_of
+        )
         return {
             "node": self.node,
             "vehicle_id": self.config.vehicle_id,
