@@ -29,6 +29,7 @@ from uavfleet.evaluate.robustness import (
 from uavfleet.evaluate.runner import EvalError, EvalOptions, MethodSpec, evaluate, with_loss
 from uavfleet.evaluate.sim_args import add_sim_arguments, comm_mode
 from uavfleet.evaluate.suites import BUILTIN_SUITES, SUITE_CONDITIONS, resolve_suite
+from uavfleet.ray_cluster import add_engine_arguments, engine_session
 
 if TYPE_CHECKING:
     from uavfleet.evaluate.table import Summary
@@ -102,8 +103,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--workers",
         type=positive_int,
         default=None,
-        help="worker processes (default: 2 when the run is big enough)",
+        help="worker processes (default: 2 when the run is big enough); with --engine ray and "
+        "no --ray-address, the CPUs of the local Ray instance (default: all)",
     )
+    add_engine_arguments(parser, "scenario chunks")
     parser.add_argument(
         "--chunk-size", type=positive_int, default=10, help="scenarios per batched environment"
     )
@@ -250,19 +253,22 @@ def run(args: argparse.Namespace) -> int:
     rows: list[dict[str, Any]] = []
     owners: dict[str, Any] = {}
     try:
-        for opts in conditions:
-            result = evaluate(
-                methods,
-                scenarios,
-                opts,
-                workers=args.workers,
-                progress=bar.update if bar is not None else None,
-            )
-            for row in result.rows:
-                row["suite"] = suite
-            rows.extend(result.rows)
-            if not owners:
-                owners = result.owners
+        with engine_session(args.engine, args.ray_address, args.workers):
+            for opts in conditions:
+                result = evaluate(
+                    methods,
+                    scenarios,
+                    opts,
+                    workers=args.workers,
+                    progress=bar.update if bar is not None else None,
+                    engine=args.engine,
+                    ray_address=args.ray_address,
+                )
+                for row in result.rows:
+                    row["suite"] = suite
+                rows.extend(result.rows)
+                if not owners:
+                    owners = result.owners
     finally:
         if bar is not None:
             bar.close()

@@ -25,6 +25,7 @@ from uavfleet.baselines import make_baseline
 from uavfleet.baselines.fallback import FrontierFallback
 from uavfleet.core import Cell, Policy, Scenario, UavfleetError
 from uavfleet.core.grid import ActionMask, move
+from uavfleet.ray_cluster import check_engine
 
 log = logging.getLogger(__name__)
 
@@ -321,9 +322,12 @@ def evaluate(
     *,
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
+    engine: str = "local",
+    ray_address: str | None = None,
 ) -> EvalResult:
     """Run every method on every scenario ``options.seeds`` times; ``progress(n)`` is called as
-    each chunk of n episodes finishes."""
+    each chunk of n episodes finishes. ``engine="ray"`` runs the chunks as Ray tasks (at
+    ``ray_address``, or on a local instance of ``workers`` CPUs): the same rows."""
     if not methods:
         raise EvalError("nothing to evaluate: give --baselines and/or --policy")
     if not scenarios:
@@ -331,6 +335,7 @@ def evaluate(
     names = [m.name for m in methods]
     if len(set(names)) != len(names):
         raise EvalError(f"two methods share a name: {names}; rename a policy folder")
+    check_engine(engine, ray_address)
     if options.seeds < 1:
         raise EvalError(f"--seeds must be at least 1, got {options.seeds}")
     for spec in methods:
@@ -344,7 +349,17 @@ def evaluate(
     episodes = sum(len(t.scenarios) for t in tasks)
     n_workers = default_workers(len(tasks), episodes) if workers is None else max(1, workers)
     results: list[Any] = [None] * len(tasks)
-    if n_workers == 1:
+    if engine == "ray":
+        from uavfleet.evaluate.ray_engine import run_on_ray
+
+        results = run_on_ray(
+            run_chunk,
+            tasks,
+            address=ray_address,
+            num_cpus=workers,
+            progress=(lambda i: progress(len(tasks[i].scenarios))) if progress else None,
+        )
+    elif n_workers == 1:
         for i, task in enumerate(tasks):
             results[i] = run_chunk(task)
             if progress:
