@@ -16,6 +16,7 @@ from typing import Any
 from uavfleet.argtypes import non_negative_int, out_folder
 from uavfleet.core.atomic import atomic_write_text
 from uavfleet.core.errors import UavfleetError
+from uavfleet.ray_cluster import add_engine_arguments, check_engine
 from uavfleet.train.config import PRESETS, build_config, field_docs, init_fields, to_toml
 
 
@@ -58,11 +59,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-export", action="store_true", help="skip the export to DIR/policy")
+    add_engine_arguments(parser, "rollouts")
+    parser.add_argument(
+        "--rollout-workers",
+        type=int,
+        default=2,
+        metavar="W",
+        help="with --engine ray: rollout actors, each collecting num_envs / W environments",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from uavfleet.train.ppo import CHECKPOINT_NAME, TrainError, load_checkpoint_file, train
 
+    check_engine(args.engine, args.ray_address)
     out = Path(args.out)
     if args.resume:
         _refuse_resume_changes(args)
@@ -91,6 +101,10 @@ def run(args: argparse.Namespace) -> int:
                 f"{out} already holds a run (checkpoint.pt); use --resume or another --out"
             )
         command = _command(args)
+    if args.engine == "ray":
+        from uavfleet.train.ray_rollout import worker_configs
+
+        worker_configs(cfg, args.rollout_workers)  # a bad share is refused before any write
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "config.toml", to_toml(cfg))
 
@@ -160,6 +174,12 @@ def run(args: argparse.Namespace) -> int:
         else:
             print(line, file=sys.stderr)
 
+    if args.engine == "ray":
+        from functools import partial
+
+        from uavfleet.train.ray_rollout import train_on_ray
+
+        train = partial(train_on_ray, workers=args.rollout_workers, address=args.ray_address)
     try:
         result = train(
             cfg,
@@ -245,4 +265,6 @@ def _command(args: argparse.Namespace) -> str:
         parts += ["--set", item]
     if args.resume:
         parts.append("--resume")
+    if args.engine == "ray":
+        parts += ["--engine", "ray", "--rollout-workers", str(args.rollout_workers)]
     return shlex.join(parts)

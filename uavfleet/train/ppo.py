@@ -292,6 +292,9 @@ class Trainer:
         self.next_obs: torch.Tensor | None = None
         self.next_masks: torch.Tensor | None = None
         self.next_state: torch.Tensor | None = None
+        self.collector: Callable[[Trainer], tuple[list[Any], float]] | None = None
+        """rollouts collected elsewhere (``uavfleet.train.ray_rollout``) instead of by
+        :meth:`collect`; it fills :attr:`buffer`, ``next_*`` and ``global_step`` the same way"""
 
     def _allocate_buffer(self) -> RolloutBuffer:
         """A rollout buffer holding observations in the env's own dtype (uint8 encoding: a
@@ -618,7 +621,7 @@ class Trainer:
             if frac_done >= 1.0:
                 break
             t0 = time.monotonic()
-            episodes, live_coverage = self.collect()
+            episodes, live_coverage = (self.collector or Trainer.collect)(self)
             row = self.learn(frac_done)
             self.update += 1
             elapsed = self.wall_time_prev + time.monotonic() - start
