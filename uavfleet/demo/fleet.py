@@ -16,6 +16,8 @@ its policy (arming and take-off take about 10 s of it):
 * ``battery:ID@PCT``      vehicle ID takes off with PCT % charge (its agent returns it early)
 * ``battery-failsafe:ID@T``  vehicle ID's autopilot triggers its battery failsafe (RTL) at T
 * ``outage:ID@T+D``       vehicle ID's MAVLink link is silent from T for D seconds
+* ``cut:LINK@T+D``        with ``--isolate netns``: link LINK (``r0-r1``, or ``vI``, vehicle
+                          I's link to its relay) goes down at T and up again D seconds later
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ class Fault:
     at_s: float | None = None
     value: float | None = None
     duration_s: float | None = None
+    link: str | None = None
 
 
 _FAULT_RES = {
@@ -70,6 +73,7 @@ _FAULT_RES = {
     "battery": re.compile(r"^battery:(\d+)@([0-9.]+)$"),
     "battery-failsafe": re.compile(r"^battery-failsafe:(\d+)@([0-9.]+)$"),
     "outage": re.compile(r"^outage:(\d+)@([0-9.]+)\+([0-9.]+)$"),
+    "cut": re.compile(r"^cut:([a-z0-9-]+)@([0-9.]+)\+([0-9.]+)$"),
 }
 
 
@@ -85,7 +89,7 @@ def parse_faults(items: Sequence[str], num_uavs: int) -> list[Fault]:
         if match is None:
             raise DemoError(
                 f"bad fault {raw!r}; use crash:ID@T, loss:P[@ID], mesh-restart:ID@T, "
-                "battery:ID@PCT, battery-failsafe:ID@T or outage:ID@T+D"
+                "battery:ID@PCT, battery-failsafe:ID@T, outage:ID@T+D or cut:LINK@T+D"
             )
         g = match.groups()
         if kind == "loss":
@@ -96,6 +100,8 @@ def parse_faults(items: Sequence[str], num_uavs: int) -> list[Fault]:
             fault = Fault(kind, int(g[0]), value=float(g[1]))
             if not 0.0 < float(g[1]) <= 100.0:
                 raise DemoError(f"fault {raw!r}: the charge must be in (0, 100]")
+        elif kind == "cut":
+            fault = Fault(kind, at_s=float(g[1]), duration_s=float(g[2]), link=g[0])
         elif kind == "outage":
             fault = Fault(kind, int(g[0]), at_s=float(g[1]), duration_s=float(g[2]))
         else:
@@ -203,6 +209,9 @@ class DemoConfig:
     patience: int = 5
     lease_s: float = 2.0
     extra_fly_args: list[str] = field(default_factory=list)
+    isolate: str = "none"
+    """``netns``: every vehicle a host of its own behind relays (:mod:`uavfleet.onboard.netns`)"""
+    topology: str = "chain"
 
 
 class Fleet:
@@ -238,8 +247,7 @@ class Fleet:
 
     def _daemon(self, i: int) -> Proc:
         cfg = self.cfg
-        # Every daemon connects to the ones started before it: a full mesh of routers.
-        connect = [f"tcp/127.0.0.1:{p}" for p in self.mports[:i]]
+        connect = self.daemon_connect(i)
         argv = self._py(
             "mesh",
             "--mission",
@@ -252,7 +260,9 @@ class Fleet:
             str(cfg.lease_s),
             *(["--connect", *connect] if connect else []),
         )
-        return Proc(f"mesh daemon {i}", argv, self.procs_dir / f"mesh_{i}.log", self.env)
+        return Proc(
+            f"mesh daemon {i}", self.host(i, argv), self.procs_dir / f"mesh_{i}.log", self.env
+        )
 
     def _agent(self, i: int) -> Proc:
         cfg, x = self.cfg, self.cfg.time_scale
@@ -298,7 +308,7 @@ class Fleet:
             f"{min(1.0, 1.0 / x):.3f}",
             *cfg.extra_fly_args,
         )
-        return Proc(f"agent {i}", argv, self.procs_dir / f"agent_{i}.log", self.env)
+        return Proc(f"agent {i}", self.host(i, argv), self.procs_dir / f"agent_{i}.log", self.env)
 
     def _mock(self, i: int) -> Proc:
         cfg = self.cfg
@@ -326,7 +336,17 @@ class Fleet:
                 argv += ["--battery-failsafe-at", str(f.at_s)]
             elif f.kind == "outage":
                 argv += ["--outage", f"{f.at_s}:{f.duration_s}"]
-        return Proc(f"mock vehicle {i}", argv, self.procs_dir / f"mock_{i}.log", self.env)
+        return Proc(
+            f"mock vehicle {i}", self.host(i, argv), self.procs_dir / f"mock_{i}.log", self.env
+        )
+
+    def daemon_connect(self, i: int) -> list[str]:
+        """Every daemon connects to the ones started before it: a full mesh of routers."""
+        return [f"tcp/127.0.0.1:{p}" for p in self.mports[:i]]
+
+    def host(self, i: int, argv: list[str]) -> list[str]:
+        """Vehicle ``i``'s command line as it runs on its host (here: this one)."""
+        return argv
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -380,6 +400,13 @@ class Fleet:
         self.daemons[i] = fresh
         _wait_for_line(fresh, "mesh daemon ready", 30.0)
 
+    def cut(self, fault: Fault) -> None:
+        raise DemoError(f"fault cut:{fault.link}: links exist only with --isolate netns")
+
+    def report(self) -> dict[str, Any]:
+        """What the summary adds about the fleet's network (nothing on loopback)."""
+        return {}
+
     @property
     def agents_running(self) -> bool:
         return any(a.running for i, a in enumerate(self.agents) if i not in self.crashed)
@@ -421,9 +448,14 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
             old.unlink()
     for old in cfg.out.glob("mesh/uav_*"):
         shutil.rmtree(old, ignore_errors=True)
-    fleet = Fleet(cfg, area, scenario.starts)
+    if cfg.isolate == "netns":
+        from uavfleet.onboard.netns_fleet import NetnsFleet
+
+        fleet: Fleet = NetnsFleet(cfg, area, scenario.starts)
+    else:
+        fleet = Fleet(cfg, area, scenario.starts)
     timed = sorted(
-        (f for f in cfg.faults if f.kind in ("crash", "mesh-restart")),
+        (f for f in cfg.faults if f.kind in ("crash", "mesh-restart", "cut")),
         key=lambda f: float(f.at_s or 0.0),
     )
     t0 = time.monotonic()
@@ -447,8 +479,11 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
             flown = 0.0 if airborne is None else (now - airborne) * cfg.time_scale
             while timed and airborne is not None and float(timed[0].at_s or 0.0) <= flown:
                 fault = timed.pop(0)
+                print(f"demo: fault {fault.kind} on {fault.link or fault.vehicle}", file=sys.stderr)
+                if fault.kind == "cut":
+                    fleet.cut(fault)
+                    continue
                 assert fault.vehicle is not None
-                print(f"demo: fault {fault.kind} on uav{fault.vehicle}", file=sys.stderr)
                 if fault.kind == "crash":
                     fleet.crash(fault.vehicle)
                 else:
@@ -487,6 +522,7 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
             "demo_wall_s": round(wall, 2),
             "agent_failures": failures,
             "mission": cfg.mission,
+            **fleet.report(),
         },
     )
     write_outputs(cfg.out, area, logs, summary)
@@ -525,6 +561,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mission", default="", help="mission name (default demo-PID)")
     parser.add_argument("--timeout-s", type=positive_float, default=600.0, help="wall-clock bound")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.add_argument(
+        "--isolate",
+        choices=("none", "netns"),
+        default="none",
+        help="netns: each vehicle its own network namespace behind relay routers (root)",
+    )
+    parser.add_argument(
+        "--topology",
+        default="chain",
+        help="with --isolate netns: chain (two relays), star (one) or a JSON file",
+    )
     parser.epilog = "Faults" + __doc__.split("Faults", 1)[1] if __doc__ else None
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
 
@@ -553,7 +600,16 @@ def run(args: argparse.Namespace) -> int:
         mission=args.mission,
         timeout_s=args.timeout_s,
         progress=not args.quiet,
+        isolate=args.isolate,
+        topology=args.topology,
     )
+    if cfg.isolate == "netns":
+        from uavfleet.onboard.netns import Topology, check_namespaces_available
+
+        check_namespaces_available()
+        Topology.named(cfg.topology, cfg.uavs)
+    elif any(f.kind == "cut" for f in cfg.faults):
+        raise DemoError("cut: faults need --isolate netns")
     summary = run_demo(cfg)
     for name, line in summary["agent_failures"].items():
         print(f"demo: {name} failed: {line}", file=sys.stderr)
