@@ -8,7 +8,7 @@ import pytest
 
 from uavfleet.cli import main
 from uavfleet.onboard import netns
-from uavfleet.onboard.netns import Network, NetnsError, Topology
+from uavfleet.onboard.netns import NetnsError, Network, Topology
 
 
 def test_a_chain_puts_vehicles_behind_two_linked_relays():
@@ -32,7 +32,7 @@ def test_a_topology_file_is_checked(tmp_path):
     with pytest.raises(NetnsError, match="places 3 vehicles, not 4"):
         Topology.named(str(path), 4)
     path.write_text(json.dumps({"relays": 1, "vehicles": [0, 1]}))
-    with pytest.raises(NetnsError, match="outside 0..0"):
+    with pytest.raises(NetnsError, match=r"outside 0\.\.0"):
         Topology.named(str(path), 2)
     with pytest.raises(NetnsError, match="chain, star or a JSON file"):
         Topology.named("ring", 2)
