@@ -86,12 +86,14 @@ def sizes() -> None:
 CHILD = "--child"
 
 
-async def child(port: int, role: str) -> None:
-    """Vehicle 1: stamp every map change with its explored count; print them as JSON."""
+async def child(where: str, role: str) -> None:
+    """Vehicle 1: stamp every map change with its explored count; print them as JSON.
+    ``where``: a loopback port, or a whole endpoint (benchmarks/fleets.py, in namespaces)."""
+    endpoint = where if "/" in where else ep(int(where))
     if role == "listen":
-        cfg = MeshConfig(MISSION, 1, 2, (64, 64), listen=[ep(port)], key=KEY)
+        cfg = MeshConfig(MISSION, 1, 2, (64, 64), listen=[endpoint], key=KEY)
     else:
-        cfg = MeshConfig(MISSION, 1, 2, (64, 64), connect=[ep(port)], key=KEY, mode="client")
+        cfg = MeshConfig(MISSION, 1, 2, (64, 64), connect=[endpoint], key=KEY, mode="client")
     stamps: list[tuple[int, int]] = []
     async with Mesh.open(cfg) as mesh:
         mesh.on_map_changed(
@@ -232,7 +234,7 @@ async def main(args: argparse.Namespace) -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == CHILD:
-        asyncio.run(child(int(sys.argv[2]), sys.argv[3]))
+        asyncio.run(child(sys.argv[2], sys.argv[3]))
     else:
         p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
         p.add_argument("--messages", type=int, default=2000)
