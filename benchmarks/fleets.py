@@ -36,7 +36,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from uavfleet.onboard.netns import RELAY_PORT, Network, Topology  # noqa: E402
+from uavfleet.demo.netns import RELAY_PORT, Network, Topology  # noqa: E402
 
 PY = sys.executable
 MESH_PY = str(ROOT / "benchmarks" / "mesh.py")
@@ -63,7 +63,7 @@ def _wire(link: dict[str, Any], counters: dict[str, Any]) -> int:
 
 
 def bytes_part(sizes: list[int]) -> None:
-    from uavfleet.onboard.demo import DemoConfig, run_demo
+    from uavfleet.demo.fleet import DemoConfig, run_demo
 
     print("## mesh bytes, demo --isolate netns --topology chain, empty 20x20 field, greedy")
     print(

@@ -15,8 +15,8 @@ import subprocess
 import numpy as np
 import pytest
 
+from uavfleet.demo.fleet import DemoConfig, parse_faults, run_demo
 from uavfleet.fusion.store import MapStore
-from uavfleet.onboard.demo import DemoConfig, parse_faults, run_demo
 from uavfleet.onboard.flightlog import read_flight_log
 
 

@@ -56,7 +56,7 @@ def test_a_ray_trained_policy_is_exported_and_loads_in_the_runtime(
 def test_bad_engine_options_are_one_line(tmp_path, capsys):
     assert main(_cli_args(tmp_path / "a", "--ray-address", "auto")) == 2
     assert "--ray-address needs --engine ray" in capsys.readouterr().err
-    argv = _cli_args(tmp_path / "b", "--engine", "ray", "--rollout-workers", "0")
-    assert main(argv) == 2
-    assert "--rollout-workers must be at least 1" in capsys.readouterr().err
+    argv = _cli_args(tmp_path / "b", "--engine", "ray", "--rollout-workers", "9")
+    assert main(argv) == 2  # 8 envs cannot be shared by 9 actors
+    assert "cannot be shared by 9 rollout workers" in capsys.readouterr().err
     assert not (tmp_path / "b").exists()

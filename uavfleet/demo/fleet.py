@@ -210,7 +210,7 @@ class DemoConfig:
     lease_s: float = 2.0
     extra_fly_args: list[str] = field(default_factory=list)
     isolate: str = "none"
-    """``netns``: every vehicle a host of its own behind relays (:mod:`uavfleet.onboard.netns`)"""
+    """``netns``: every vehicle a host of its own behind relays (:mod:`uavfleet.demo.netns`)"""
     topology: str = "chain"
 
 
@@ -449,7 +449,7 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
     for old in cfg.out.glob("mesh/uav_*"):
         shutil.rmtree(old, ignore_errors=True)
     if cfg.isolate == "netns":
-        from uavfleet.onboard.netns_fleet import NetnsFleet
+        from uavfleet.demo.netns_fleet import NetnsFleet
 
         fleet: Fleet = NetnsFleet(cfg, area, scenario.starts)
     else:
@@ -604,7 +604,7 @@ def run(args: argparse.Namespace) -> int:
         topology=args.topology,
     )
     if cfg.isolate == "netns":
-        from uavfleet.onboard.netns import Topology, check_namespaces_available
+        from uavfleet.demo.netns import Topology, check_namespaces_available
 
         check_namespaces_available()
         Topology.named(cfg.topology, cfg.uavs)

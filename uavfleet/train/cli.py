@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from uavfleet.argtypes import non_negative_int, out_folder
+from uavfleet.argtypes import non_negative_int, out_folder, positive_int
 from uavfleet.core.atomic import atomic_write_text
 from uavfleet.core.errors import UavfleetError
 from uavfleet.ray_cluster import add_engine_arguments, check_engine
@@ -62,7 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_engine_arguments(parser, "rollouts")
     parser.add_argument(
         "--rollout-workers",
-        type=int,
+        type=positive_int,
         default=2,
         metavar="W",
         help="with --engine ray: rollout actors, each collecting num_envs / W environments",

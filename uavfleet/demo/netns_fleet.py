@@ -1,8 +1,8 @@
 """The demo's fleet with every vehicle on a host of its own (``uavfleet demo --isolate netns``).
 
-The same processes as :class:`~uavfleet.onboard.demo.Fleet`, each vehicle's three in its own
+The same processes as :class:`~uavfleet.demo.fleet.Fleet`, each vehicle's three in its own
 namespace; each vehicle's daemon connects only to its relay, and the relays (``uavfleet mesh``
-routers in namespaces of their own) connect to each other (:mod:`uavfleet.onboard.netns`).
+routers in namespaces of their own) connect to each other (:mod:`uavfleet.demo.netns`).
 The summary gets the links' byte counters as the relays' interfaces counted them, the cuts, and
 whether any namespace forwarded IP.
 """
@@ -14,8 +14,8 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from uavfleet.onboard.demo import DemoConfig, Fault, Fleet, Proc, _wait_for_line
-from uavfleet.onboard.netns import RELAY_PORT, Network, Topology
+from uavfleet.demo.fleet import DemoConfig, Fault, Fleet, Proc, _wait_for_line
+from uavfleet.demo.netns import RELAY_PORT, Network, Topology
 
 
 class NetnsFleet(Fleet):

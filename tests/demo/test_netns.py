@@ -7,8 +7,8 @@ import json
 import pytest
 
 from uavfleet.cli import main
-from uavfleet.onboard import netns
-from uavfleet.onboard.netns import NetnsError, Network, Topology
+from uavfleet.demo import netns
+from uavfleet.demo.netns import NetnsError, Network, Topology
 
 
 def test_a_chain_puts_vehicles_behind_two_linked_relays():
