@@ -28,6 +28,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +37,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))  # benchmarks/mesh.py's parts
+
+from mesh import merge_latencies_us  # noqa: E402
 
 from uavfleet.demo.netns import RELAY_PORT, Network, Topology  # noqa: E402
 
@@ -128,31 +133,32 @@ def publisher(endpoint: str, mode: str, messages: int) -> None:
     """In a namespace: vehicle 0 publishes one-cell deltas; prints the send stamps."""
     import asyncio
 
+    from mesh import KEY, MISSION, publish_cells
+
     from uavfleet.fusion.config import MeshConfig
-    from uavfleet.fusion.mesh import Mesh
 
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    from mesh import KEY, MISSION
+    kw = {"connect": [endpoint]}
+    cfg = MeshConfig(MISSION, 0, 2, (64, 64), key=KEY, mode=mode, **kw)  # type: ignore[arg-type]
+    print(json.dumps(asyncio.run(publish_cells(cfg, messages))), flush=True)
 
-    async def go() -> None:
-        kw = {"listen": [endpoint]} if mode == "listen" else {"connect": [endpoint]}
-        cfg = MeshConfig(
-            MISSION, 0, 2, (64, 64), key=KEY, mode="client" if mode == "client" else "peer", **kw
-        )
-        sent: list[int] = []
-        async with Mesh.open(cfg) as mesh:
-            async with asyncio.timeout(30):
-                while 1 not in mesh.members:  # noqa: ASYNC110
-                    await asyncio.sleep(0.01)
-            await asyncio.sleep(0.3)
-            for i in range(messages):
-                sent.append(time.perf_counter_ns())
-                mesh.record_visit((i // 64 % 64, i % 64))
-                await asyncio.sleep(0.002)
-            await asyncio.sleep(0.5)
-        print(json.dumps(sent), flush=True)
 
-    asyncio.run(go())
+@contextmanager
+def namespaces(topology: str, prefix: str) -> Iterator[tuple[Network, list[Any], str]]:
+    """Two vehicle hosts in ``topology``, a list for the processes started in them and a
+    scratch folder; on exit the processes are stopped and the namespaces deleted."""
+    net = Network(Topology.named(topology, 2), 2, prefix=prefix)
+    procs: list[subprocess.Popen[str]] = []
+    tmp = tempfile.mkdtemp()
+    try:
+        net.create()
+        yield net, procs, tmp
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=10)
+        net.remove()
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def latency_part(messages: int) -> None:
@@ -163,11 +169,7 @@ def latency_part(messages: int) -> None:
              ("1 relay (client - router - client)", "star", 1),
              ("2 relays (client - router - router - client)", "chain", 2)]  # fmt: skip
     for label, topo, relays in cases:
-        net = Network(Topology.named(topo, 2), 2, prefix=f"ufb{relays}")
-        procs: list[subprocess.Popen[str]] = []
-        tmp = tempfile.mkdtemp()
-        try:
-            net.create()
+        with namespaces(topo, f"ufb{relays}") as (net, procs, tmp):
             if relays == 0:
                 # the subscriber listens on its link; the publisher sits in r0 (no router)
                 link = net.link("v0")
@@ -184,25 +186,14 @@ def latency_part(messages: int) -> None:
                 _line(sub, "ready")
                 pub = _spawn(net, net.vehicles[0], __file__, PUB, pub_ep, "client", str(messages))
             procs.append(pub)
-            sent = np.array(json.loads(_line(pub, "[")), dtype=np.int64)
-            assert sub.stdin is not None
-            sub.stdin.write("\n")
-            sub.stdin.flush()
+            sent = json.loads(_line(pub, "["))
+            _say(sub, "")
             stamps = json.loads(_line(sub, "["))
-        finally:
-            for p in procs:
-                p.terminate()
-            for p in procs:
-                p.wait(timeout=10)
-            net.remove()
-            shutil.rmtree(tmp, ignore_errors=True)
-        times = np.array([t for t, _ in stamps], dtype=np.int64)
-        counts = np.array([n for _, n in stamps], dtype=np.int64)
-        idx = np.searchsorted(counts, np.arange(1, messages + 1))
-        if len(stamps) == 0 or idx[-1] >= len(stamps):
-            print(f"| {label} | only {counts.max(initial=0)} of {messages} merged | | |")
+        lat = merge_latencies_us(stamps, sent)
+        if isinstance(lat, int):
+            print(f"| {label} | only {lat} of {messages} merged | | |")
             continue
-        lat = (times[idx] - sent) / 1e6
+        lat = lat / 1000
         p99 = np.percentile(lat, 99)
         print(f"| {label} | {np.median(lat):.2f} ms | {p99:.2f} ms | {lat.max():.1f} ms |")
 
@@ -222,7 +213,6 @@ def walker(endpoint: str, vid: int) -> None:
     from uavfleet.fusion.mesh import Mesh
 
     async def go() -> None:
-        sys.path.insert(0, str(ROOT / "benchmarks"))
         from mesh import KEY, MISSION
 
         cfg = MeshConfig(
@@ -258,11 +248,7 @@ def _say(proc: subprocess.Popen[str], text: str) -> None:
 def heal_part(cut_s: float, heals: int) -> None:
     print(f"## convergence after r0-r1 heals (two vehicles behind the chain, {cut_s:g} s cut)")
     for h in range(heals):
-        net = Network(Topology.named("chain", 2), 2, prefix="ufh")
-        procs: list[subprocess.Popen[str]] = []
-        tmp = tempfile.mkdtemp()
-        try:
-            net.create()
+        with namespaces("chain", "ufh") as (net, procs, tmp):
             procs += [_relay(net, j, tmp) for j in range(2)]
             walkers = [
                 _spawn(net, net.vehicles[v], __file__, WALK, net.vehicle_uplink(v), str(v))
@@ -283,13 +269,6 @@ def heal_part(cut_s: float, heals: int) -> None:
             for w in walkers:
                 _say(w, "quit")
             stamps = [json.loads(_line(w, "[")) for w in walkers]
-        finally:
-            for p in procs:
-                p.terminate()
-            for p in procs:
-                p.wait(timeout=10)
-            net.remove()
-            shutil.rmtree(tmp, ignore_errors=True)
         done = [next((t for t, n in st if n >= union and t > t_heal), None) for st in stamps]
         if None in done:
             print(f"heal {h + 1}: not converged within 20 s of the link coming up")

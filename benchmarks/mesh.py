@@ -135,6 +135,34 @@ async def daemon(port: int, store: Path) -> asyncio.subprocess.Process:
     return proc
 
 
+async def publish_cells(cfg: MeshConfig, messages: int) -> list[int]:
+    """As vehicle 0, once vehicle 1 is a member: ``messages`` one-cell deltas 2 ms apart (cell
+    i is the (i + 1)-th distinct cell); their send stamps."""
+    sent: list[int] = []
+    async with Mesh.open(cfg) as mesh:
+        async with asyncio.timeout(30):
+            while 1 not in mesh.members:  # noqa: ASYNC110
+                await asyncio.sleep(0.01)
+        await asyncio.sleep(0.3)
+        for i in range(messages):
+            sent.append(time.perf_counter_ns())
+            mesh.record_visit((i // 64 % 64, i % 64))
+            await asyncio.sleep(0.002)  # one message at a time: latency, not throughput
+        await asyncio.sleep(0.3)
+    return sent
+
+
+def merge_latencies_us(stamps: list[tuple[int, int]], sent: list[int]) -> np.ndarray | int:
+    """Per message, send to merge in us (message i is merged when the child's explored count
+    reaches i + 1); or how many cells were merged, when not all were."""
+    times = np.array([t for t, _ in stamps], dtype=np.int64)
+    counts = np.array([n for _, n in stamps], dtype=np.int64)
+    idx = np.searchsorted(counts, np.arange(1, len(sent) + 1))
+    if len(stamps) == 0 or idx[-1] >= len(stamps):
+        return int(counts.max(initial=0))
+    return (times[idx] - np.array(sent, dtype=np.int64)) / 1000
+
+
 async def latency(messages: int, via_router: bool) -> None:
     port = free_port()
     router = None
@@ -145,17 +173,7 @@ async def latency(messages: int, via_router: bool) -> None:
         await expect(proc, "ready")
         mode = "client" if via_router else "peer"
         cfg = MeshConfig(MISSION, 0, 2, (64, 64), connect=[ep(port)], key=KEY, mode=mode)
-        sent: list[int] = []
-        async with Mesh.open(cfg) as mesh:
-            async with asyncio.timeout(10):
-                while 1 not in mesh.members:  # noqa: ASYNC110
-                    await asyncio.sleep(0.01)
-            await asyncio.sleep(0.3)
-            for i in range(messages):
-                sent.append(time.perf_counter_ns())
-                mesh.record_visit((i // 64 % 64, i % 64))
-                await asyncio.sleep(0.002)  # one message at a time: latency, not throughput
-            await asyncio.sleep(0.3)
+        sent = await publish_cells(cfg, messages)
         assert proc.stdin is not None
         proc.stdin.write(b"\n")
         await proc.stdin.drain()
@@ -166,13 +184,10 @@ async def latency(messages: int, via_router: bool) -> None:
             await router.wait()
     # Message i is the (i + 1)-th distinct cell: merged when the explored count reaches i + 1.
     label = "via a router daemon (client - router - client)" if via_router else "peer to peer"
-    times = np.array([t for t, _ in stamps], dtype=np.int64)
-    counts = np.array([n for _, n in stamps], dtype=np.int64)
-    idx = np.searchsorted(counts, np.arange(1, messages + 1))
-    if len(stamps) == 0 or idx[-1] >= len(stamps):
-        print(f"latency {label}: only {counts.max(initial=0)} of {messages} cells merged")
+    lat_us = merge_latencies_us(stamps, sent)
+    if isinstance(lat_us, int):
+        print(f"latency {label}: only {lat_us} of {messages} cells merged")
         return
-    lat_us = (times[idx] - np.array(sent, dtype=np.int64)) / 1000
     print(
         f"publish-to-merged latency {label}, {messages} one-cell deltas: median "
         f"{np.median(lat_us):.0f} us, p99 {np.percentile(lat_us, 99):.0f} us, "
