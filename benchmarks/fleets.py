@@ -1,6 +1,6 @@
 """Fleet figures: vehicles as hosts in network namespaces (root), and the Ray engines.
 
-    .venv/bin/python benchmarks/fleets.py     # every part (as root: the first three make namespaces)
+    .venv/bin/python benchmarks/fleets.py     # every part (as root: three make namespaces)
     .venv/bin/python benchmarks/fleets.py --parts bytes --sizes 2,4,8,16
     .venv/bin/python benchmarks/fleets.py --parts engines           # no root needed
 
