@@ -9,7 +9,13 @@ from uavfleet.core import FusionMap
 from uavfleet.core.faults import FaultError, draw_losses, loss_window, survivor_lower_bound
 from uavfleet.core.fusion import FusionMapError
 from uavfleet.core.scenario import ScenarioError, generate_scenario, lower_bound, parse_spec
-from uavfleet.core.sensing import SensingError, cells_left, check_radius, sense
+from uavfleet.core.sensing import (
+    SensingError,
+    cells_left,
+    check_radius,
+    sense,
+    sense_cells,
+)
 
 
 def test_sensing_is_a_chebyshev_square_clipped_at_the_edge():
@@ -31,6 +37,19 @@ def test_sensing_reports_only_obstacles_and_keeps_what_was_known():
     known[3, 0] = True  # learnt earlier, elsewhere
     assert sense(known, truth, (1, 1), 1).tolist() == [[0, 1]]
     assert known.sum() == 2 and known[3, 0]
+
+
+def test_sensed_cells_give_what_sensing_the_map_of_those_cells_gives():
+    # The flight side's seam: a reading's hit cells, some beyond the radius or off the grid.
+    truth = np.zeros((5, 5), dtype=bool)
+    truth[1, 2] = truth[3, 3] = True
+    hits = [[1, 2], [3, 3], [4, 0], [-1, 2], [2, 9]]
+    from_map, from_hits = np.zeros_like(truth), np.zeros_like(truth)
+    sense(from_map, truth, (2, 2), 1)
+    found = sense_cells(from_hits, hits, (2, 2), 1)
+    assert found.tolist() == [[1, 2], [3, 3]]  # [4, 0] lies two cells away
+    assert np.array_equal(from_map, from_hits)
+    assert sense_cells(from_hits, np.zeros((0, 2)), (2, 2), 1).shape == (0, 2)
 
 
 @pytest.mark.parametrize("radius", [0, -1, 1.5, True])

@@ -65,6 +65,22 @@ def test_mask_blocks_obstacles_edges_and_teammate_cells_but_never_the_base():
     assert dec.mask[Action.LEFT]
 
 
+def test_sensed_obstacles_are_masked_shown_and_rerouted_around_on_the_way_home():
+    d, policy = decider(Action.RIGHT)
+    fusion = FusionMap.empty((3, 5), 3)
+    assert d.decide(fusion, (0, 3)).action == Action.RIGHT  # (0, 4) looks free
+    assert d.home_distance((2, 4)) == 6
+    fusion.obstacles[0, 4] = fusion.obstacles[1, 3] = True  # a teammate found them
+    dec = d.decide(fusion, (0, 3))
+    assert not dec.mask[Action.RIGHT] and not dec.mask[Action.DOWN]
+    assert dec.illegal and dec.action == Action.WAIT
+    obstacle = policy.seen[-1][0][0, OBS_CHANNELS.index("obstacle")]
+    assert obstacle[0, 4] == 1 and obstacle[1, 3] == 1 and obstacle[1, 2] == 1
+    # (2, 4) home: (1, 3) is walled off now, so the way runs along the south row.
+    assert d.home_distance((2, 4)) == 6 and d.home_distance((1, 4)) == 7
+    assert d.decide(fusion, (2, 3), phase=Phase.RETURNING).target == Cell(2, 2)
+
+
 def test_a_masked_policy_action_becomes_wait_and_is_flagged():
     d, _ = decider(Action.UP)  # north of row 0 is off the grid
     dec = d.decide(FusionMap.empty((3, 5), 3), (0, 3))

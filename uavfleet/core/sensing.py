@@ -68,6 +68,24 @@ def sense(
     return found
 
 
+def sense_cells(
+    known: npt.NDArray[np.bool_],
+    hits: npt.ArrayLike,
+    cell: tuple[int, int],
+    radius: int,
+) -> npt.NDArray[np.intp]:
+    """:func:`sense` for a sensor that reports obstacle cells rather than a map: ``hits``
+    ``int [K, 2]`` (row, col) are the cells a reading puts an obstacle in (in flight, the cells
+    a proximity message's returns fall in). Hits outside the grid or beyond ``radius`` of
+    ``cell`` are not sensed, exactly as :func:`sense` reads only its window of ``truth``."""
+    shape = (int(known.shape[0]), int(known.shape[1]))
+    truth = np.zeros(shape, dtype=bool)
+    hits = np.asarray(hits, dtype=np.intp).reshape(-1, 2)
+    inside = (hits >= 0).all(axis=1) & (hits[:, 0] < shape[0]) & (hits[:, 1] < shape[1])
+    truth[hits[inside, 0], hits[inside, 1]] = True
+    return sense(known, truth, cell, radius)
+
+
 def reachable(obstacles: npt.NDArray[np.bool_], base: tuple[int, int]) -> npt.NDArray[np.bool_]:
     """Cells reachable from ``base`` through cells not in ``obstacles`` (4-connected)."""
     return distance_from(obstacles, base) >= 0

@@ -2,7 +2,8 @@
 
 One decision is: pad the fused map to the policy grid, build the observation with the very
 builder training uses (:func:`uavfleet.core.observe`), mask the illegal moves (obstacles, off the
-area, cells held or claimed by teammates), ask the policy, and let the planner fallback take over
+area, known obstacles declared or sensed, cells held or claimed
+by teammates), ask the policy, and let the planner fallback take over
 when the policy stops making progress. While returning, the next cell comes from the BFS distance
 field to the base instead of the policy.
 """
@@ -86,8 +87,26 @@ class Decider:
         self._explored = np.zeros((h, w), dtype=bool)
         self._sensed = np.zeros((h, w), dtype=bool)  # the map's sensed obstacles, padded
         self._visits = np.zeros((self.num_agents, h, w), dtype=np.uint16)
-        # Static obstacles only: the way home does not change during a mission.
-        self._home = distance_from(self.grid.obstacles, self.grid.base)
+        self._known = self.grid.obstacles.copy()  # declared (and padding) | sensed
+        self._home = distance_from(self._known, self.grid.base)
+
+    def _refresh(self, fusion: FusionMap) -> None:
+        """Copy ``fusion`` into the padded buffers; when it knows new obstacles, the known map
+        and the way home (BFS over known obstacles: a found wall reroutes it) follow."""
+        rows, cols = fusion.shape
+        if fusion.num_agents != self._visits.shape[0]:
+            self._visits = np.zeros((fusion.num_agents, *self.grid.grid_shape), dtype=np.uint16)
+        self._explored[:rows, :cols] = fusion.explored
+        self._visits[:, :rows, :cols] = fusion.visits
+        if not np.array_equal(self._sensed[:rows, :cols], fusion.obstacles):
+            self._sensed[:rows, :cols] = fusion.obstacles
+            self._known = self.grid.obstacles | self._sensed
+            self._home = distance_from(self._known, self.grid.base)
+
+    @property
+    def known_obstacles(self) -> npt.NDArray[np.bool_]:
+        """Declared (and padding) and sensed obstacles as of the last map read, ``[H, W]``."""
+        return self._known
 
     def reset(self, starts: Iterable[tuple[int, int]], seed: int = 0) -> None:
         """Start a mission: the policy and the fallback forget the previous one."""
@@ -98,7 +117,8 @@ class Decider:
             self.fallback.reset()
 
     def home_distance(self, cell: tuple[int, int]) -> int:
-        """Cells to the base along the shortest free path (-1: unreachable)."""
+        """Cells to the base along the shortest path around the known obstacles (-1:
+        unreachable), as of the last map read."""
         return int(self._home[cell])
 
     def observation(
@@ -110,20 +130,17 @@ class Decider:
     ) -> npt.NDArray[np.float32]:
         """The policy's observation ``float32 [7, H, W]``: row 0 of the positions is this vehicle,
         then the teammates it knows (lost ones are simply absent)."""
-        rows, cols = fusion.shape
-        if fusion.num_agents != self._visits.shape[0]:
-            self._visits = np.zeros((fusion.num_agents, *self.grid.grid_shape), dtype=np.uint16)
-        self._explored[:rows, :cols] = fusion.explored
-        self._visits[:, :rows, :cols] = fusion.visits
-        self._sensed[:rows, :cols] = fusion.obstacles
+        self._refresh(fusion)
         padded = FusionMap(self._explored, self._visits, self._sensed)
         positions = np.array([own, *teammates], dtype=np.int64).reshape(-1, 2)
         return observe(self.grid.obstacles, padded, positions, 0, phase, self.grid.base)
 
     def mask(self, own: tuple[int, int], blocked: set[Cell] | frozenset[Cell]) -> ActionMask:
-        """Legal actions ``int8 [5]`` (1 legal): the static mask, minus moves into cells that
-        teammates hold or have claimed. The base is shared ground, never blocked."""
-        mask = static_action_mask(self.grid.obstacles, own)
+        """Legal actions ``int8 [5]`` (1 legal): the static mask over the known obstacles
+        (declared and sensed, as of the last map read: a vehicle is never sent into an obstacle
+        its fleet has found), minus moves into cells that teammates hold or have claimed. The
+        base is shared ground, never blocked."""
+        mask = static_action_mask(self._known, own)
         for action in (Action.UP, Action.DOWN, Action.LEFT, Action.RIGHT):
             nxt = move(own, action)
             if mask[action] and nxt in blocked and nxt != self.grid.base:
@@ -143,6 +160,7 @@ class Decider:
         own = Cell(int(own[0]), int(own[1]))
         mates = [Cell(int(r), int(c)) for r, c in teammates]
         blocked = {*mates, *(Cell(int(r), int(c)) for r, c in claimed)}
+        self._refresh(fusion)
         mask = self.mask(own, blocked)
         if phase != Phase.EXPLORING:
             home = int(self._toward_base(own, mask))

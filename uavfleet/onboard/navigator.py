@@ -10,6 +10,7 @@ import asyncio
 import time
 
 from uavfleet.core import Cell, Phase
+from uavfleet.core.sensing import cells_left
 from uavfleet.onboard.battery import BatteryMonitor
 from uavfleet.onboard.decide import Decider, Decision
 from uavfleet.onboard.flightlog import FlightLog
@@ -104,7 +105,7 @@ class Navigator:
         if self.mesh.return_requested:
             self.flog.write("mesh", what="return-requested")
             return "mesh-command"
-        if self.mesh.fusion.coverage(self.grid.area_obstacles) >= 1.0:
+        if self.cells_left() == 0:
             return "covered"
         home_m = max(0, self.decider.home_distance(cell)) * self.area.cell_size_m
         if self.battery.should_return(home_m):
@@ -121,6 +122,14 @@ class Navigator:
         if self.summary.decisions >= self.budget:
             return "decision-budget"
         return None
+
+    def cells_left(self) -> int:
+        """Area cells the fused map still has to cover: reachable from the base around the
+        known obstacles (declared and sensed), not explored; cells walled in by a found
+        obstacle drop out, as they do in the simulator."""
+        fusion = self.mesh.fusion
+        known = fusion.known_obstacles(self.grid.area_obstacles)
+        return cells_left(fusion.explored, known, self.grid.base)
 
     def cell_of(self, lat_deg: float, lon_deg: float) -> Cell | None:
         """The area cell at a position (None outside the area or on a no-fly cell)."""
