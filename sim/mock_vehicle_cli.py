@@ -26,6 +26,7 @@ from sim.mock_vehicle import (
     MockVehicleError,
     run_fleet,
 )
+from sim.mock_vehicle.proximity import load_obstacles
 from uavfleet.argtypes import (
     float_in,
     int_in,
@@ -144,6 +145,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.0,
         help="stop after S wall seconds (0: run)",
     )
+    parser.add_argument(
+        "--obstacles",
+        help="GeoJSON polygons the proximity sensor sees (OBSTACLE_DISTANCE) and the collision "
+        "guard keeps the vehicle out of; not given to the agents",
+    )
+    parser.add_argument(
+        "--proximity-range",
+        type=float_in(0.0, 655.0, low_open=True),
+        default=40.0,
+        help="proximity sensor range, m",
+    )
     faults = parser.add_argument_group("faults (times in simulated seconds since start)")
     faults.add_argument("--loss-in", type=probability, default=0.0, help="drop P of incoming")
     faults.add_argument("--loss-out", type=probability, default=0.0, help="drop P of outgoing")
@@ -193,6 +205,7 @@ def build_configs(args: argparse.Namespace) -> list[MockVehicleConfig]:
         battery_failsafe_at=args.battery_failsafe_at,
         crash_at=args.crash_at,
     )
+    obstacles = None if args.obstacles is None else load_obstacles(args.obstacles)
     configs = []
     for i in range(args.count):
         endpoint = str(base.with_port(base.port + i) if base.port else base)
@@ -214,6 +227,8 @@ def build_configs(args: argparse.Namespace) -> list[MockVehicleConfig]:
                 signing_key=key,
                 faults=faults,
                 seed=None if args.seed is None else args.seed + i,
+                obstacles=obstacles,
+                proximity_range_m=args.proximity_range,
             )
         )
     return configs

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from sim.mock_vehicle.errors import MockVehicleError
 from sim.mock_vehicle.faults import Faults
+from sim.mock_vehicle.proximity import LonLatPolygon
 from uavfleet.mavlink.endpoint import Endpoint
 from uavfleet.mavlink.errors import MavlinkError
 
@@ -24,6 +25,7 @@ DEFAULT_RATES_HZ: dict[str, float] = {
     "BATTERY_STATUS": 1.0,
     "EXTENDED_SYS_STATE": 1.0,
     "HOME_POSITION": 0.2,
+    "OBSTACLE_DISTANCE": 10.0,  # only with a proximity sensor (``obstacles``)
 }
 
 
@@ -60,6 +62,11 @@ class MockVehicleConfig:
     faults: Faults = field(default_factory=Faults)
     seed: int | None = None
     """Seeds the packet-loss draws."""
+    obstacles: tuple[LonLatPolygon, ...] | None = None
+    """Obstacles the vehicle's proximity sensor sees and its collision guard keeps it out of
+    (:mod:`sim.mock_vehicle.proximity`); None: no proximity sensor (no OBSTACLE_DISTANCE)."""
+    proximity_range_m: float = 40.0
+    """The sensor's range; it must reach the corners of the agents' sense window."""
 
     def __post_init__(self) -> None:
         if (self.out is None) == (self.listen is None):
@@ -91,6 +98,10 @@ class MockVehicleConfig:
             raise MockVehicleError(
                 f"battery_start_pct must be in (0, 100], got {self.battery_start_pct}"
             )
+        if not 0 < self.proximity_range_m <= 655.0:
+            raise MockVehicleError(
+                f"proximity_range_m must be in (0, 655] m, got {self.proximity_range_m}"
+            )
         unknown = set(self.rates_hz) - set(DEFAULT_RATES_HZ)
         if unknown:
             raise MockVehicleError(f"unknown stream(s) in rates_hz: {', '.join(sorted(unknown))}")
@@ -116,3 +127,5 @@ class MockState:
     gps_ok: bool
     failsafe: bool
     crashed: bool
+    guard_stops: int = 0
+    """Moves the collision guard refused or halted."""

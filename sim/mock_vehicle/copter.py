@@ -15,6 +15,7 @@ from typing import Any
 
 from sim.mock_vehicle.config import MockState, MockVehicleConfig
 from sim.mock_vehicle.kinematics import MAX_STEP_S, BatteryModel, PointMass
+from sim.mock_vehicle.proximity import Surroundings
 from uavfleet.mavlink.link import dialect
 from uavfleet.mavlink.local_frame import LocalFrame
 from uavfleet.mavlink.modes import ARDUCOPTER_MODES, ARDUCOPTER_NAMES
@@ -80,6 +81,15 @@ class Copter:
         self._target: tuple[float, float, float] | None = None  # GUIDED / hold target, ENU m
         self._was_airborne = False
         self._rtl_phase = "climb"
+        self.surroundings = (
+            None
+            if config.obstacles is None
+            else Surroundings(config.obstacles, self.frame, config.proximity_range_m)
+        )
+        """The proximity sensor's world and the collision guard's (None: no sensor)."""
+        self.guard_stops = 0
+        self._refused: tuple[float, float] | None = None  # the last target the guard refused
+        self._halted = False  # stopped by the guard since the last accepted target
 
     # ------------------------------------------------------------------------ derived state
     @property
@@ -118,6 +128,7 @@ class Copter:
             gps_ok=self.gps_ok,
             failsafe=self.failsafe,
             crashed=self.crashed,
+            guard_stops=self.guard_stops,
         )
 
     # ------------------------------------------------------------------------ time
@@ -136,6 +147,7 @@ class Copter:
                     self.body.stop_on_ground()
                 continue
             target = self._current_target()
+            before = (self.body.east_m, self.body.north_m)
             descent = cfg.land_speed_m_s if self.landing else cfg.descent_rate_m_s
             flown = self.body.step(
                 dt,
@@ -145,6 +157,7 @@ class Copter:
                 descent_m_s=descent,
                 accel_m_s2=cfg.accel_m_s2,
             )
+            self._guard_step(before)
             self.battery.drain(dt, flown, self.armed)
             self._after_step(target)
         self.sim_t = now
@@ -287,8 +300,8 @@ class Copter:
             self._set_mode(GUIDED)
         if speed_m_s > 0:
             self.set_speed(speed_m_s)
-        self._fly_to(lat_deg, lon_deg, self.body.up_m if alt_rel_m is None else alt_rel_m)
-        return RESULT_ACCEPTED
+        alt = self.body.up_m if alt_rel_m is None else alt_rel_m
+        return RESULT_ACCEPTED if self._fly_to(lat_deg, lon_deg, alt) else RESULT_DENIED
 
     def follow(self, lat_deg: float, lon_deg: float, alt_rel_m: float) -> None:
         """A position target: ArduCopter follows it only in GUIDED, armed and airborne."""
@@ -296,10 +309,37 @@ class Copter:
             return
         self._fly_to(lat_deg, lon_deg, alt_rel_m)
 
-    def _fly_to(self, lat_deg: float, lon_deg: float, alt_rel_m: float) -> None:
+    def _fly_to(self, lat_deg: float, lon_deg: float, alt_rel_m: float) -> bool:
         east, north = self.frame.to_en(lat_deg, lon_deg)
+        here = (self.body.east_m, self.body.north_m)
+        if self.surroundings is not None and self.surroundings.path_blocked(here, (east, north)):
+            if self._refused != (east, north):  # a re-sent target is one refusal
+                self._refused = (east, north)
+                self.guard_stops += 1
+                self._say(M.MAV_SEVERITY_WARNING, "Avoid: obstacle in path, move refused")
+            return False
+        self._refused, self._halted = None, False
         self._target = (east, north, max(0.0, alt_rel_m))
         self.taking_off = False
+        return True
+
+    def _guard_step(self, before: tuple[float, float]) -> None:
+        """The collision guard in flight: a step that ends in an obstacle is undone and the
+        vehicle holds where it was (in RTL too: ArduPilot's avoidance stops, it does not
+        steer). Reported once per halt, not once per step."""
+        b = self.body
+        if self.surroundings is None or b.up_m <= 0.0:
+            return
+        if not self.surroundings.inside((b.east_m, b.north_m))[0]:
+            return
+        b.east_m, b.north_m = before
+        b.ve = b.vn = b.ae = b.an = 0.0
+        if self.mode != RTL:
+            self._target = (b.east_m, b.north_m, self._current_target()[2])
+        if not self._halted:
+            self._halted = True
+            self.guard_stops += 1
+            self._say(M.MAV_SEVERITY_WARNING, "Avoid: obstacle ahead, stopped")
 
     # ------------------------------------------------------------------------ state changes
     def _set_mode(self, mode: int) -> None:

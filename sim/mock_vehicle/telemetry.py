@@ -220,6 +220,12 @@ def encode_autopilot_version(c: Copter, mav: Any) -> Message:
     )
 
 
+def encode_obstacle_distance(c: Copter, mav: Any) -> Message:
+    """The proximity sensor's reading where the vehicle is (only with a sensor)."""
+    assert c.surroundings is not None
+    return c.surroundings.encode(mav, int(c.sim_t * 1e6), c.body.east_m, c.body.north_m)
+
+
 ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: encode_heartbeat,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: encode_global_position,
@@ -231,6 +237,7 @@ ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_HOME_POSITION: encode_home,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: encode_extended,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: encode_autopilot_version,
+    M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: encode_obstacle_distance,
 }
 
 

@@ -11,6 +11,8 @@ as a vehicle, and ``uavfleet mock-vehicle`` runs it from the command line. What 
   SET_POSITION_TARGET_GLOBAL_INT and DO_REPOSITION targets, LAND (disarms on touchdown), RTL
   (climb to RTL_ALT, fly home, land), a battery that drains per second and per metre with a
   low-battery failsafe to RTL;
+- with ``obstacles``, streams OBSTACLE_DISTANCE (a 360-degree proximity sensor) and guards
+  against collisions: a move into an obstacle is refused or halted, with a STATUSTEXT;
 - answers PARAM_*, an empty mission list, TIMESYNC and PING;
 - injects faults: packet loss each way, latency, link outages, GPS loss, an early battery failsafe
   and a crash (it goes silent for good).
@@ -80,7 +82,10 @@ class MockVehicle:
         self.copter = Copter(config, say=self._statustext, changed=self._heartbeat_now)
         """The simulated vehicle itself: its ground truth and flight rules."""
         self._clock = _SimClock(config.time_scale)
-        self.streams = Streams(config.rates_hz)
+        rates = dict(config.rates_hz)
+        if self.copter.surroundings is None:
+            rates.pop("OBSTACLE_DISTANCE", None)  # no sensor, no readings
+        self.streams = Streams(rates)
         self.params = initial_params(config)
         self._link: MavlinkLink | None = None
         self._task: asyncio.Task[None] | None = None
@@ -203,6 +208,8 @@ class MockVehicle:
         """Send one streamable message now, out of its schedule; False if there is no such one."""
         encode = ENCODERS.get(msg_id)
         if encode is None or self._link is None:
+            return False
+        if msg_id == M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE and self.copter.surroundings is None:
             return False
         self.emit(encode(self.copter, self._link.mav))
         return True
