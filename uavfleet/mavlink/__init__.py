@@ -18,7 +18,15 @@ from uavfleet.mavlink.errors import (
 from uavfleet.mavlink.link import MavlinkLink, signing_key_from_text
 from uavfleet.mavlink.local_frame import LocalFrame, ground_distance_m
 from uavfleet.mavlink.stream import Stream
-from uavfleet.mavlink.telemetry import Battery, GpsFix, Home, LandedState, Position, Telemetry
+from uavfleet.mavlink.telemetry import (
+    Battery,
+    GpsFix,
+    Home,
+    LandedState,
+    Position,
+    ProximityScan,
+    Telemetry,
+)
 from uavfleet.mavlink.vehicle import Vehicle
 
 __all__ = [
@@ -38,6 +46,7 @@ __all__ = [
     "MavlinkLink",
     "Outcome",
     "Position",
+    "ProximityScan",
     "RetryPolicy",
     "Stream",
     "Telemetry",

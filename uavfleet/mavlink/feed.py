@@ -20,7 +20,15 @@ from uavfleet.mavlink.codec import Message, dialect
 from uavfleet.mavlink.errors import ConnectionTimeout
 from uavfleet.mavlink.modes import mode_name
 from uavfleet.mavlink.stream import Stream
-from uavfleet.mavlink.telemetry import Battery, GpsFix, Home, LandedState, Position, Telemetry
+from uavfleet.mavlink.telemetry import (
+    Battery,
+    GpsFix,
+    Home,
+    LandedState,
+    Position,
+    ProximityScan,
+    Telemetry,
+)
 
 E = TypeVar("E", bound=IntEnum)
 
@@ -221,6 +229,13 @@ class TelemetryFeed:
     def _on_vfr_hud(self, msg: Message) -> None:
         self._update(groundspeed_m_s=float(msg.groundspeed), heading_deg=float(msg.heading))
 
+    def _on_obstacle_distance(self, msg: Message) -> None:
+        self._update(proximity=proximity_scan(msg, self._t.heading_deg))
+
+    def _on_statustext(self, msg: Message) -> None:
+        text = msg.text.decode(errors="replace") if isinstance(msg.text, bytes) else msg.text
+        self._update(status_text=str(text).rstrip("\x00"))
+
     _HANDLERS: ClassVar[dict[str, Callable[[TelemetryFeed, Message], None]]] = {
         "GLOBAL_POSITION_INT": _on_position,
         "SYS_STATUS": _on_sys_status,
@@ -229,7 +244,24 @@ class TelemetryFeed:
         "HOME_POSITION": _on_home,
         "EXTENDED_SYS_STATE": _on_extended,
         "VFR_HUD": _on_vfr_hud,
+        "OBSTACLE_DISTANCE": _on_obstacle_distance,
+        "STATUSTEXT": _on_statustext,
     }
+
+
+def proximity_scan(msg: Message, heading_deg: float) -> ProximityScan:
+    """An OBSTACLE_DISTANCE as a north-aligned scan in metres. A body-frame sensor
+    (MAV_FRAME_BODY_FRD, the message's default for body-mounted ones) turns by the heading;
+    the others (MAV_FRAME_GLOBAL, MAV_FRAME_LOCAL_NED) are north-aligned already."""
+    max_cm = int(msg.max_distance)
+    ranges = tuple(
+        math.nan if d == 65535 else math.inf if d > max_cm else d / 100.0 for d in msg.distances
+    )
+    increment = float(msg.increment_f) or float(msg.increment)
+    offset = float(msg.angle_offset)
+    if msg.frame == dialect.MAV_FRAME_BODY_FRD:
+        offset += heading_deg
+    return ProximityScan(ranges, increment, offset % 360.0, max_cm / 100.0, time.monotonic())
 
 
 def _enum(kind: type[E], value: int) -> E:

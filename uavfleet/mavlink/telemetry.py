@@ -61,6 +61,20 @@ class Battery:
 
 
 @dataclass(frozen=True, slots=True)
+class ProximityScan:
+    """One OBSTACLE_DISTANCE, turned north-aligned: ``ranges_m[i]`` is the distance to the
+    nearest obstacle along the bearing ``offset_deg + i * increment_deg`` (clockwise from
+    north); ``inf`` where nothing lies within ``max_m``, ``nan`` where the sector is unused.
+    ``time_s`` is our monotonic receive time."""
+
+    ranges_m: tuple[float, ...]
+    increment_deg: float
+    offset_deg: float
+    max_m: float
+    time_s: float
+
+
+@dataclass(frozen=True, slots=True)
 class Telemetry:
     """The latest known state of one vehicle (a snapshot: read ``vehicle.telemetry`` again).
 
@@ -87,3 +101,7 @@ class Telemetry:
     system_status: int = 0
     autopilot: int = 0
     sysid: int = 0
+    proximity: ProximityScan | None = None
+    """The latest proximity reading (None: the vehicle reports no proximity sensor)."""
+    status_text: str = ""
+    """The latest STATUSTEXT (a refused or halted move, a failsafe, a pre-arm failure)."""

@@ -10,7 +10,9 @@ the mission loop and the :class:`~uavfleet.onboard.watchdog.Watchdog` run in one
 1. read the fused map (the mesh merges peer maps into ``mesh.fusion`` as they arrive);
 2. decide (:mod:`uavfleet.onboard.decide`: observation, mask, policy, planner fallback);
 3. claim the next cell on the mesh before flying there (a refused claim re-decides);
-4. fly to the cell centre; on arrival mark it explored (``mesh.record_visit``) and publish state.
+4. fly to the cell centre; on arrival mark it explored (``mesh.record_visit``), sense the
+   obstacles around it from a fresh proximity scan when the vehicle has a sensor
+   (:mod:`uavfleet.onboard.sensor`; ``mesh.record_obstacles`` shares them), and publish state.
 
 It returns (``returning``) when the fused map shows the area covered, when the battery left would
 no longer cover the way home plus a reserve, on a return command over the mesh, or when the
@@ -31,6 +33,8 @@ import time
 from collections.abc import Awaitable, Callable
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from uavfleet.core import Cell, UavfleetError
 from uavfleet.mavlink.telemetry import Telemetry
 from uavfleet.onboard.battery import BatteryMonitor
@@ -42,6 +46,7 @@ from uavfleet.onboard.navigator import Navigator
 from uavfleet.onboard.phases import FlightPhase, PhaseMachine
 from uavfleet.onboard.pilot import Pilot
 from uavfleet.onboard.protocols import AreaLike, MeshLike, VehicleLike
+from uavfleet.onboard.sensor import sensed_obstacles
 from uavfleet.onboard.settings import AgentConfig, FlightSettings, FlightSummary
 from uavfleet.onboard.watchdog import Watchdog
 
@@ -275,6 +280,7 @@ class Agent:
     async def _arrive(self, cell: Cell) -> None:
         new = not bool(self.mesh.fusion.explored[cell])
         self.mesh.record_visit(cell)
+        await self._sense(cell)
         self.cell, self.target = cell, None
         if cell not in self._visited:
             self._visited.add(cell)
@@ -283,6 +289,38 @@ class Agent:
         coverage = self.mesh.fusion.coverage(self.grid.area_obstacles)
         self.flog.write("visit", cell=cell, new=new, coverage=round(coverage, 4))
         self._publish()
+
+    async def _sense(self, cell: Cell) -> None:
+        """Record the obstacles a proximity scan taken over ``cell`` shows within the sense
+        radius. Only a scan received after arrival counts (an older one was taken on the way);
+        a vehicle that never sent one has no sensor, and one that falls silent is logged."""
+        tel = self.vehicle.telemetry
+        if tel.latest.proximity is None:
+            return
+        since = time.monotonic()
+        try:
+            t = await tel.wait_for(
+                lambda t: t.proximity is not None and t.proximity.time_s >= since,
+                what="a proximity scan",
+                timeout_s=self.fs.sense_timeout_s,
+            )
+        except UavfleetError as exc:
+            self.flog.write("sense", cell=cell, error=str(exc))
+            return
+        assert t.proximity is not None
+        found = sensed_obstacles(
+            self.mesh.fusion.obstacles,
+            t.proximity,
+            (t.lat_deg, t.lon_deg),
+            cell,
+            self.area,
+            self.fs.sense_radius,
+        )
+        if len(found):
+            cells = [(int(r), int(c)) for r, c in found]
+            self.mesh.record_obstacles(cells)
+            self.summary.obstacles_sensed += len(cells)
+            self.flog.write("sense", cell=cell, obstacles=cells)
 
     # ------------------------------------------------------------------ the other phases
 
@@ -351,6 +389,7 @@ class Agent:
         s = self.summary
         s.cells_visited = len(self._visited)
         s.coverage = round(self.mesh.fusion.coverage(self.grid.area_obstacles), 4)
+        s.obstacles_known = [[int(r), int(c)] for r, c in np.argwhere(self.mesh.fusion.obstacles)]
         s.battery_end_pct = self.vehicle.telemetry.latest.battery_remaining_pct
         s.distance_m = round(self.watchdog.distance_m, 2)
         s.decide_ms_median, s.decide_ms_max = self.nav.decide_ms_stats()

@@ -10,6 +10,8 @@ logs of several vehicles up), ``vehicle`` (the agent id) and ``event``. Events a
   ``illegal`` (the policy asked for a masked move), ``decide_ms``.
 * ``claim``: ``cell``, ``granted`` (bool).
 * ``visit``: ``cell`` on arrival, ``new`` (first time in this vehicle's fused map), ``coverage``.
+* ``sense``: ``cell`` (where the proximity scan was taken), ``obstacles`` (the cells it added to
+  the map) or ``error`` (no fresh scan in time).
 * ``position``: ``lat_deg``, ``lon_deg``, ``alt_m``, ``battery_pct`` (sampled, not every message).
 * ``battery``: ``battery_pct``, ``cost_home_pct``, ``per_m``, ``per_s`` when a return is decided.
 * ``mesh``: ``what`` (member-lost, return-requested, ...), ``peer``.

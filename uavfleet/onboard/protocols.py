@@ -7,8 +7,11 @@ Zenoh (the decision core's tests need neither).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+import numpy.typing as npt
 
 from uavfleet.core import Cell, FusionMap
 from uavfleet.mavlink.telemetry import Position, Telemetry
@@ -95,6 +98,8 @@ class MeshLike(Protocol):
 
     def record_visit(self, cell: tuple[int, int]) -> bool: ...
 
+    def record_obstacles(self, cells: Sequence[tuple[int, int]]) -> int: ...
+
     def publish_state(self, state: VehicleState) -> None: ...
 
     def claim(self, cell: tuple[int, int], *, priority: int = 0) -> bool: ...
@@ -108,8 +113,22 @@ class MeshLike(Protocol):
     def on_member_joined(self, callback: Callable[[int], None]) -> None: ...
 
 
+class GridFrameLike(Protocol):
+    """The area's grid frame: local metres (x east, y north) and fractional grid cells."""
+
+    def latlon_to_xy(self, latlon: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+
+    def xy_to_rc(self, xy: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+
+
 class AreaLike(Protocol):
     """The parts of the mission area the agent uses."""
+
+    @property
+    def frame(self) -> GridFrameLike: ...
+
+    @property
+    def shape(self) -> tuple[int, int]: ...
 
     @property
     def cell_size_m(self) -> float: ...

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from uavfleet.core.sensing import DEFAULT_SENSE_RADIUS
+
 
 @dataclass(frozen=True, slots=True)
 class FlightSettings:
@@ -37,6 +39,11 @@ class FlightSettings:
     max_decisions: int | None = None
     """Decision budget (None: 20 per free cell); when spent, the vehicle returns."""
     seed: int = 0
+    sense_radius: int = DEFAULT_SENSE_RADIUS
+    """Cells (Chebyshev) around each cell entered whose obstacles a proximity scan records, as
+    the simulator's ``sense_radius``; the sensor's range must reach the window's corners."""
+    sense_timeout_s: float = 1.0
+    """Longest wait on arrival for a fresh proximity scan (vehicles without a sensor: none)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,6 +75,10 @@ class FlightSummary:
     fallback_decisions: int = 0
     illegal_policy_actions: int = 0
     claims_refused: int = 0
+    obstacles_sensed: int = 0
+    """Obstacle cells this vehicle's own proximity scans found first (within its map)."""
+    obstacles_known: list[list[int]] = field(default_factory=list)
+    """The sensed obstacles of its fused map at the end (its own and its teammates' finds)."""
     cells_visited: int = 0
     new_cells: int = 0
     cells: list[list[int]] = field(default_factory=list)
