@@ -16,8 +16,9 @@ pytestmark = [pytest.mark.e2e, pytest.mark.zenoh, pytest.mark.slow]
 SCALE = 10.0
 
 
-async def fly_demo(area, out, faults=(), uavs=3, timeout_s=90.0):
+async def fly_demo(area, out, faults=(), uavs=3, timeout_s=90.0, hidden=None):
     cfg = DemoConfig(
+        hidden_obstacles=hidden,
         uavs=uavs,
         area=area,
         policy=flight_policy(),
@@ -66,6 +67,44 @@ async def test_a_crashed_vehicle_leaves_its_share_to_the_others(field_5x6, tmp_p
             r for r in read_flight_log(log) if r["event"] == "mesh" and r["what"] == "member-lost"
         ]
         assert lost and lost[0]["peer"] == 1  # (landed teammates leave the mesh later)
+
+
+def hidden_block(area_path, out, r0, c0, r1, c1):
+    """A GeoJSON file with one polygon over cells r0..r1 x c0..c1 of the area (not in it)."""
+    from uavfleet.geo import Area
+
+    area = Area.from_file(area_path)
+    corners = [(r0, c0), (r0, c1 + 1), (r1 + 1, c1 + 1), (r1 + 1, c0), (r0, c0)]
+    ring = [[lon, lat] for lat, lon in area.frame.rc_to_latlon(corners).tolist()]
+    polygon = {"type": "Polygon", "coordinates": [ring]}
+    out.write_text(json.dumps({"type": "Feature", "properties": {}, "geometry": polygon}))
+    return out
+
+
+async def test_hidden_obstacles_and_a_crash_the_survivors_find_share_and_avoid(field_5x6, tmp_path):
+    hidden = hidden_block(field_5x6, tmp_path / "hidden.geojson", 1, 1, 2, 2)
+    block = {(1, 1), (1, 2), (2, 1), (2, 2)}
+    summary = await fly_demo(
+        field_5x6, tmp_path / "out", faults=["crash:1@20"], hidden=hidden, timeout_s=120.0
+    )
+    assert summary["crashed"] == [1] and summary["cells_per_vehicle"][1] > 0
+    assert summary["free_cells"] == 29 - len(block)  # the truth: declared and hidden
+    assert summary["coverage"] == 1.0 and summary["returned"] == [0, 2]
+    assert {tuple(c) for c in summary["obstacles_discovered"]} == block
+    out = tmp_path / "out"
+    for i in range(3):
+        records = list(read_flight_log(out / "logs" / f"uav_{i}.jsonl"))
+        visited = {tuple(r["cell"]) for r in records if r["event"] == "visit"}
+        assert not visited & (block | {(2, 3)}), i  # nobody entered an obstacle
+        if i == 1:
+            continue
+        (final,) = [r for r in records if r["event"] == "summary"]
+        assert final["return_reason"] == "covered" and final["landed_at_base"]
+        assert {tuple(c) for c in final["obstacles_known"]} == block
+    cells = [f["properties"] for f in json.loads((out / "tracks.geojson").read_text())["features"]]
+    kinds = {(p["row"], p["col"]): p["obstacle"] for p in cells if p.get("role") == "cell"}
+    assert kinds[(2, 3)] == "declared" and all(kinds[c] == "discovered" for c in block)
+    assert sum(1 for k in kinds.values() if k) == 5
 
 
 async def test_twenty_percent_mavlink_loss_both_ways_still_completes(field_5x6, tmp_path):

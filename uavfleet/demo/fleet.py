@@ -39,6 +39,9 @@ from importlib import resources
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+import numpy.typing as npt
+
 from uavfleet import policies
 from uavfleet.argtypes import positive_float
 from uavfleet.core import UavfleetError
@@ -212,6 +215,8 @@ class DemoConfig:
     isolate: str = "none"
     """``netns``: every vehicle a host of its own behind relays (:mod:`uavfleet.demo.netns`)"""
     topology: str = "chain"
+    hidden_obstacles: Path | None = None
+    """GeoJSON polygons the vehicles' proximity sensors see and the agents are not given."""
 
 
 class Fleet:
@@ -325,6 +330,8 @@ class Fleet:
             "--seed",
             str(i),
         )
+        if cfg.hidden_obstacles is not None:
+            argv += ["--obstacles", str(cfg.hidden_obstacles)]
         for f in cfg.faults:
             if f.vehicle not in (None, i):
                 continue
@@ -423,12 +430,35 @@ def _progress_line(t_s: float, coverage: float, logs: Sequence[Any], crashed: se
     return f"[{t_s:7.1f} s] coverage {coverage:6.1%} | " + " | ".join(parts)
 
 
+def hidden_cells(area: Any, path: str | Path) -> npt.NDArray[np.bool_]:
+    """``bool [rows, cols]``: the cells of ``area`` whose centre lies in one of the hidden
+    obstacle polygons of ``path`` (the rule the area's own no-fly polygons follow)."""
+    from sim.mock_vehicle.proximity import load_obstacles
+    from uavfleet.geo import points_in_any
+
+    polygons = [
+        [np.array([area.latlon_to_xy_m(lat, lon) for lon, lat in ring]) for ring in polygon]
+        for polygon in load_obstacles(path)
+    ]
+    rows, cols = area.shape
+    cells = np.argwhere(np.ones((rows, cols), dtype=bool))
+    if not polygons:
+        return np.zeros((rows, cols), dtype=bool)
+    return points_in_any(area.cells_to_xy_m(cells), polygons).reshape(rows, cols)
+
+
 def run_demo(cfg: DemoConfig) -> dict[str, Any]:
     """Fly the demo mission; returns the summary (also written to ``OUT/summary.json``)."""
     from uavfleet.demo.report import mission_summary, read_vehicle_log, write_outputs
     from uavfleet.geo import load_area
 
     area = load_area(cfg.area, cell_size_m=cfg.cell_size_m)
+    truth = area.obstacles  # what the area declares, and what the sensors find
+    if cfg.hidden_obstacles is not None:
+        from uavfleet.core.sensing import reachable
+
+        truth = area.obstacles | hidden_cells(area, cfg.hidden_obstacles)
+        truth = truth | ~reachable(truth, area.base_cell)  # walled-in cells cannot be covered
     if not 1 <= cfg.uavs <= MAX_UAVS:
         raise DemoError(f"--uavs must be in 1..{MAX_UAVS}, got {cfg.uavs}")
     if cfg.time_scale <= 0:
@@ -494,7 +524,7 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
                 from uavfleet.demo.report import coverage_of
 
                 line = _progress_line(
-                    elapsed * cfg.time_scale, coverage_of(logs, area.obstacles), logs, fleet.crashed
+                    elapsed * cfg.time_scale, coverage_of(logs, truth), logs, fleet.crashed
                 )
                 print(line, file=sys.stderr, flush=True)
             time.sleep(0.1)
@@ -509,7 +539,7 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
     }
     summary = mission_summary(
         logs,
-        area.obstacles,
+        truth,
         time_scale=cfg.time_scale,
         extra={
             "area": str(cfg.area),
@@ -572,6 +602,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="chain",
         help="with --isolate netns: chain (two relays), star (one) or a JSON file",
     )
+    parser.add_argument(
+        "--hidden-obstacles",
+        type=Path,
+        help="GeoJSON polygons only the vehicles' proximity sensors see (not in the area file)",
+    )
     parser.epilog = "Faults" + __doc__.split("Faults", 1)[1] if __doc__ else None
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
 
@@ -602,6 +637,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         isolate=args.isolate,
         topology=args.topology,
+        hidden_obstacles=args.hidden_obstacles,
     )
     if cfg.isolate == "netns":
         from uavfleet.demo.netns import Topology, check_namespaces_available

@@ -20,6 +20,9 @@ import numpy.typing as npt
 from uavfleet.geo.export import PALETTE, cells_geojson
 from uavfleet.onboard.flightlog import read_flight_log
 
+#: Obstacles found in flight, in the figure and the GeoJSON (declared ones stay dark).
+FOUND_FILL = "#c0392b"
+
 
 @dataclass
 class VehicleLog:
@@ -35,6 +38,8 @@ class VehicleLog:
     summary: dict[str, Any] | None = None
     error: str | None = None
     records: int = 0
+    sensed: set[tuple[int, int]] = field(default_factory=set)
+    """Obstacle cells found in flight: its own scans' finds, and its map's at the end."""
 
     @property
     def track(self) -> list[tuple[int, int]]:
@@ -59,8 +64,11 @@ def read_vehicle_log(path: str | Path, vehicle: int) -> VehicleLog:
                 out.first_exploring_wall = wall
             if out.phase == "landed":
                 out.landed_wall = wall
+        elif event == "sense":
+            out.sensed.update((int(r), int(c)) for r, c in rec.get("obstacles", []))
         elif event == "summary":
             out.summary = rec
+            out.sensed.update((int(r), int(c)) for r, c in rec.get("obstacles_known", []))
         elif event == "error":
             out.error = str(rec.get("message"))
     return out
@@ -75,6 +83,11 @@ def owner_map(logs: Sequence[VehicleLog], shape: tuple[int, int]) -> npt.NDArray
             if wall < first[r, c]:
                 first[r, c], owner[r, c] = wall, vlog.vehicle
     return owner
+
+
+def discovered(logs: Sequence[VehicleLog]) -> list[tuple[int, int]]:
+    """Obstacle cells the fleet found in flight (any vehicle's log), row-major."""
+    return sorted(set().union(*(v.sensed for v in logs)))
 
 
 def coverage_of(logs: Sequence[VehicleLog], obstacles: npt.NDArray[np.bool_]) -> float:
@@ -154,6 +167,7 @@ def mission_summary(
         "returned": sorted(returned),
         "fallback_decisions": fallback,
         "free_cells": free_count,
+        "obstacles_discovered": [list(c) for c in discovered(logs)],
         "vehicles": per_vehicle,
     }
     if extra:
@@ -167,10 +181,12 @@ def save_tracks_figure(
     owner: npt.NDArray[np.integer],
     tracks: Sequence[Sequence[tuple[int, int]]],
     title: str = "coverage by vehicle",
+    found: Sequence[tuple[int, int]] = (),
 ) -> Path:
     """The paper's Figure 2 on metric axes: each cell filled with the colour of the vehicle that
-    covered it first, no-fly cells dark, each vehicle's track as a line, the base marked. Axes
-    are metres east and north of the area's north-west corner (rotated grids show rotated)."""
+    covered it first, declared no-fly cells dark, obstacles ``found`` in flight red, each
+    vehicle's track as a line, the base marked. Axes are metres east and north of the area's
+    north-west corner (rotated grids show rotated)."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -187,11 +203,14 @@ def save_tracks_figure(
     ).reshape(-1, 2)
     xy = area.frame.rc_to_xy(corners.astype(float)).reshape(rows * cols, 4, 2)
     owner = np.asarray(owner)[:rows, :cols]
+    found_set = set(found)
     colours = []
     for r in range(rows):
         for c in range(cols):
             if area.obstacles[r, c]:
                 colours.append("#333333")
+            elif (r, c) in found_set:
+                colours.append(FOUND_FILL)
             elif owner[r, c] >= 0:
                 colours.append(PALETTE[int(owner[r, c]) % len(PALETTE)])
             else:
@@ -219,12 +238,29 @@ def save_tracks_figure(
         Patch(color=PALETTE[i % len(PALETTE)], label=f"UAV {i}: {int((owner == i).sum())} cells")
         for i in range(len(tracks))
     ]
-    handles.append(Patch(color="#333333", label="no-fly"))
+    handles.append(Patch(color="#333333", label="no-fly (declared)"))
+    if found_set:
+        handles.append(Patch(color=FOUND_FILL, label=f"found in flight: {len(found_set)} cells"))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path)
     return path
+
+
+def mark_obstacles(geo: dict[str, Any], found: Sequence[tuple[int, int]]) -> None:
+    """Tell declared and discovered obstacles apart in a tracks GeoJSON (in place): each cell
+    feature's ``obstacle`` is ``"declared"``, ``"discovered"`` (found in flight, filled red) or
+    false."""
+    found_set = set(found)
+    for feature in geo["features"]:
+        props = feature["properties"]
+        if props.get("role") != "cell":
+            continue
+        if props.get("obstacle"):
+            props["obstacle"] = "declared"
+        elif (props["row"], props["col"]) in found_set:
+            props.update({"obstacle": "discovered", "fill": FOUND_FILL, "fill-opacity": 0.6})
 
 
 def write_outputs(
@@ -245,9 +281,16 @@ def write_outputs(
     }
     paths["summary"].write_text(json.dumps(summary, indent=2) + "\n")
     cov = summary.get("coverage", 0.0)
+    found = discovered(logs)
     save_tracks_figure(
-        paths["png"], area, owner, tracks, title=f"{area.name}: coverage {cov:.0%} by vehicle"
+        paths["png"],
+        area,
+        owner,
+        tracks,
+        title=f"{area.name}: coverage {cov:.0%} by vehicle",
+        found=found,
     )
     geo = cells_geojson(area, owner.astype(np.int64), tracks)
+    mark_obstacles(geo, found)
     paths["geojson"].write_text(json.dumps(geo) + "\n")
     return paths
