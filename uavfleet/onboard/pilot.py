@@ -98,9 +98,10 @@ class Pilot:
             return Hop(arrived=False, interrupted=exc.mode)
         except TimeoutError:
             if tel.link_age_s() <= fs.link_timeout_s:
+                said = tel.latest.status_text  # e.g. a collision guard refusing the move
                 raise self.error(
                     f"vehicle {self.cfg.vehicle_id} did not reach cell {cell} within "
-                    f"{fs.goto_timeout_s:g} s"
+                    f"{fs.goto_timeout_s:g} s" + (f" (its last STATUSTEXT: {said})" if said else "")
                 ) from None
         except UavfleetError as exc:
             if tel.link_age_s() <= fs.link_timeout_s:
