@@ -71,9 +71,9 @@ async def test_a_crashed_vehicle_leaves_its_share_to_the_others(field_5x6, tmp_p
 
 def hidden_block(area_path, out, r0, c0, r1, c1):
     """A GeoJSON file with one polygon over cells r0..r1 x c0..c1 of the area (not in it)."""
-    from uavfleet.geo import Area
+    from uavfleet.geo import load_area
 
-    area = Area.from_file(area_path)
+    area = load_area(area_path)
     corners = [(r0, c0), (r0, c1 + 1), (r1 + 1, c1 + 1), (r1 + 1, c0), (r0, c0)]
     ring = [[lon, lat] for lat, lon in area.frame.rc_to_latlon(corners).tolist()]
     polygon = {"type": "Polygon", "coordinates": [ring]}

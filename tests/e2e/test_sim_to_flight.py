@@ -76,7 +76,7 @@ def test_under_hidden_obstacles_the_agents_sensing_gives_the_simulators_observat
     from uavfleet.onboard.policy_source import load_policy
     from uavfleet.onboard.sensor import sensed_obstacles
 
-    area = Area.from_file(field_5x6)
+    area = load_area(field_5x6)
     polygons = load_obstacles(hidden_block(field_5x6, tmp_path / "hidden.geojson", 1, 1, 2, 2))
     scenario = _hidden_scenario(area, BLOCK)
     env = sim.make_env(scenario)
@@ -120,7 +120,7 @@ async def test_under_hidden_obstacles_sim_and_flight_both_cover_every_reachable_
     field_5x6, tmp_path
 ):
     policy = flight_policy()
-    area = Area.from_file(field_5x6)
+    area = load_area(field_5x6)
     in_sim = simulate(_hidden_scenario(area, BLOCK), policy)
     cfg = DemoConfig(
         uavs=3,

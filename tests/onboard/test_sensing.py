@@ -11,7 +11,7 @@ import pytest
 from tests.onboard.conftest import write_area
 from tests.onboard.test_agent import fly_fleet
 from uavfleet.core.sensing import sense
-from uavfleet.geo import Area
+from uavfleet.geo import Area, load_area
 from uavfleet.mavlink.telemetry import ProximityScan
 from uavfleet.onboard.sensor import hit_cells, sensed_obstacles
 
@@ -40,7 +40,7 @@ def scan_at(area: Area, cell, hidden) -> tuple[ProximityScan, tuple[float, float
 
 
 def test_a_scan_senses_what_the_simulator_senses_from_the_truth(tmp_path):
-    area = Area.from_file(write_area(tmp_path / "field.json", GRID, (3, 0)))
+    area = load_area(write_area(tmp_path / "field.json", GRID, (3, 0)))
     truth = np.zeros(area.shape, dtype=bool)
     truth[tuple(np.array(HIDDEN).T)] = True
     for cell in [(0, 2), (1, 1), (3, 4), (0, 0), (2, 4)]:
@@ -67,14 +67,14 @@ def test_returns_of_a_body_frame_sensor_are_placed_by_the_heading(tmp_path):
     msg = mav.obstacle_distance_encode(0, 0, distances, 5, 10, 4000, 5.0, 0.0, 12)
     scan = proximity_scan(msg, heading_deg=270.0)  # nose west: the return is due north
     assert scan.offset_deg == 270.0 and math.isinf(scan.ranges_m[0])
-    area = Area.from_file(write_area(tmp_path / "field.json", GRID, (3, 0)))
+    area = load_area(write_area(tmp_path / "field.json", GRID, (3, 0)))
     lat, lon = area.cell_to_latlon((2, 1))
     assert hit_cells(scan, lat, lon, area) == [(1, 1)]
 
 
 async def test_vehicles_find_a_hidden_block_share_it_and_never_enter_it(tmp_path):
     path = write_area(tmp_path / "field.json", GRID, (3, 0))
-    area = Area.from_file(path)
+    area = load_area(path)
     hidden = (block_polygon(area, 1, 2, 2, 3),)
     area, results = await fly_fleet(
         path, tmp_path, 2, mock_options={i: {"obstacles": hidden} for i in range(2)}
