@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import json
 import signal
 import sys
@@ -189,9 +188,9 @@ async def _status(args: argparse.Namespace, key: bytes | None) -> int:
 async def _return(args: argparse.Namespace, key: bytes | None) -> int:
     """Send RETURN until every targeted vehicle reports a returning (or landed) phase, or the
     timeout; exit 0 when all did, 1 when some did not (they are named)."""
-    from uavfleet.core.observation import Phase
     from uavfleet.fusion.config import MeshError
     from uavfleet.fusion.mesh import Mesh
+    from uavfleet.fusion.recall import recall
 
     config = _node(
         args,
@@ -205,45 +204,16 @@ async def _return(args: argparse.Namespace, key: bytes | None) -> int:
         mesh = await Mesh.open(config)
     except (SessionError, MeshError) as exc:
         raise UavfleetError(f"mesh return: no connection to {where}: {exc}") from None
-    loop = asyncio.get_running_loop()
-    deadline = loop.time() + args.timeout
-    joined = asyncio.Event()
-    mesh.on_member_joined(lambda _vid: joined.set())
     try:
-        if not mesh.members:  # liveliness tokens arriving
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(joined.wait(), args.timeout)
-        flying = set(mesh.members)
-        if args.vehicle is not None and args.vehicle not in flying:
-            known = ", ".join(map(str, sorted(flying))) or "none"
-            raise UavfleetError(f"vehicle {args.vehicle} is not on {where} (alive: {known})")
-        if not flying:
-            raise UavfleetError(f"no vehicle of {where} answered within {args.timeout} s")
-        targets = flying if args.vehicle is None else {args.vehicle}
-
-        def acknowledged() -> set[int]:
-            peers = mesh.peers
-            return {v for v in targets if v in peers and peers[v].state.phase >= Phase.RETURNING}
-
-        # Resend every half second until all have answered: a vehicle that joins late, or a
-        # put lost on a flaky link, still gets it (a command is idempotent).
-        while True:
-            mesh.request_return(args.vehicle)
-            if args.vehicle is None:
-                targets |= mesh.members
-            done = acknowledged()
-            left = deadline - loop.time()
-            if done == targets or left <= 0:
-                break
-            await asyncio.sleep(min(0.5, left))
+        result = await recall(mesh, args.vehicle, args.timeout, where)
     finally:
         await mesh.close()
-    for vid in sorted(targets):
-        print(f"vehicle {vid}: {'returning' if vid in done else 'no acknowledgement'}")
-    missing = sorted(targets - done)
-    if missing:
+    for vid in sorted(result.targets):
+        ack = "returning" if vid in result.acknowledged else "no acknowledgement"
+        print(f"vehicle {vid}: {ack}")
+    if result.missing:
         print(
-            f"not acknowledged within {args.timeout} s: {', '.join(map(str, missing))}",
+            f"not acknowledged within {args.timeout} s: {', '.join(map(str, result.missing))}",
             file=sys.stderr,
         )
         return 1
