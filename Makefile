@@ -19,6 +19,8 @@ $(STAMP): pyproject.toml $(LOCKS) requirements/mavproxy.lock
 	$(BIN)/pip install --quiet --no-deps -e .
 	# MAVProxy for the ground-station interop test; --no-deps keeps out its 1.3 GB of GUI deps.
 	$(BIN)/pip install --quiet --no-deps -r requirements/mavproxy.lock
+	# The real-browser test drives Debian's chromium (Playwright's own browsers are never fetched).
+	command -v chromium >/dev/null || { apt-get update -qq && apt-get install -y -qq chromium; }
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -8,8 +8,9 @@ that matters). How each is checked:
   one map, a one-second vehicle): ``sim``, ``train``, ``export``, ``eval``, ``mock-vehicle``,
   and the ``mesh`` daemon (until it says it is ready; then SIGTERM, which must stop it with 0);
 * parsed only, by the command's own parser and option checks, because they fly a vehicle or
-  query a mesh that must be up first: ``fly``, ``mesh status``, ``mesh return``, and ``demo``
-  (which ``make demo`` and tests/e2e fly in full);
+  query a mesh that must be up first: ``fly``, ``mesh status``, ``mesh return``, ``demo``
+  (which ``make demo`` and tests/e2e fly in full), and ``gcs`` (a server until stopped, which
+  tests/gcs runs);
 * synopses (``[--timeout 2]``, ``...``, ``SUITE``): every option they name must exist;
 * ``make TARGET``: ``make -n`` (a dry run) must know the target.
 """
@@ -143,7 +144,7 @@ def test_documented_command_works(
         assert named <= known, f"{where}: {line!r} names unknown options {named - known}"
         return
     cmd = _command(words)
-    if cmd in ("fly", "mesh status", "mesh return", "demo"):
+    if cmd in ("fly", "mesh status", "mesh return", "demo", "gcs"):
         args = parser.parse_args(words[2:])  # exits 2 (SystemExit) on a bad option
         if cmd == "fly":
             module.options_from(args)  # the checks fly makes before it opens a link

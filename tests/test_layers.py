@@ -15,7 +15,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-FLIGHT_PACKAGES = ("uavfleet/geo", "uavfleet/mavlink", "uavfleet/fusion", "uavfleet/onboard")
+FLIGHT_PACKAGES = (
+    "uavfleet/geo",
+    "uavfleet/mavlink",
+    "uavfleet/fusion",
+    "uavfleet/onboard",
+    "uavfleet/gcs",
+)
 #: Inside flight code only the policy runtime imports torch (DESIGN.md).
 TORCH_IN_FLIGHT = {"uavfleet.onboard.runtime"}
 TRAINING_STACK = ("uavfleet.train", "uavfleet.baselines", "uavfleet.evaluate", "uavfleet.demo")

@@ -63,6 +63,12 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "fly a fleet of mock vehicles over an area, end to end",
         "uavfleet demo --uavs 3 --out out/demo",
     ),
+    "gcs": (
+        "uavfleet.gcs.cli",
+        "the ground station: a live web page of the fleet, or a replay",
+        "uavfleet gcs --mission field1 --connect tcp/127.0.0.1:7447 "
+        "--area examples/areas/demo-field.json",
+    ),
 }
 
 #: Exit status of an unexpected exception (a bug): apart from 1 (a mission that ran and

@@ -10,6 +10,7 @@ import time
 import pytest
 
 from tests.fusion.procs import ROOT, Daemon, Node, endpoint
+from tests.fusion.vehicles import reporting_vehicle
 from uavfleet.core.ports import free_port
 from uavfleet.fusion.store import MapStore
 
@@ -138,31 +139,6 @@ def test_user_mistakes_are_one_line_errors(tmp_path):
         assert "Traceback" not in r.stderr
 
 
-async def _vehicle(port: int, vid: int, key: bytes, obeys: bool = True):
-    """A mesh vehicle in this process that, like the onboard agent, reports a returning phase
-    once it is told to return (``obeys=False``: one that never does)."""
-    import asyncio
-
-    from uavfleet.core import Cell
-    from uavfleet.fusion.codec import VehicleState
-    from uavfleet.fusion.config import MeshConfig
-    from uavfleet.fusion.mesh import Mesh
-
-    config = MeshConfig(
-        mission="cli", vehicle_id=vid, num_agents=3, shape=(4, 5), mode="client",
-        connect=(endpoint(port),), key=key, lease_s=2.0,
-    )  # fmt: skip
-    mesh = await Mesh.open(config)
-
-    async def report() -> None:
-        while True:
-            phase = 1 if obeys and mesh.return_requested else 0
-            mesh.publish_state(VehicleState(vid, Cell(0, vid), phase=phase))
-            await asyncio.sleep(0.1)
-
-    return mesh, asyncio.get_running_loop().create_task(report())
-
-
 async def _mesh_return(port: int, key_file, *extra: str) -> tuple[int, str, str]:
     import asyncio
 
@@ -187,7 +163,7 @@ async def test_mesh_return_calls_one_vehicle_then_the_fleet_home(tmp_path):
     vehicles = []
     try:
         for vid in (0, 1):
-            vehicles.append(await _vehicle(port, vid, bytes.fromhex(KEY_HEX)))
+            vehicles.append(await reporting_vehicle(port, vid, bytes.fromhex(KEY_HEX)))
         (v0, _), (v1, _) = vehicles
         code, out, _ = await _mesh_return(port, key_file, "--vehicle", "1")
         assert code == 0 and "vehicle 1: returning" in out and "vehicle 0" not in out
@@ -199,7 +175,7 @@ async def test_mesh_return_calls_one_vehicle_then_the_fleet_home(tmp_path):
         code, _, err = await _mesh_return(port, key_file, "--vehicle", "7")
         assert code == 2 and "vehicle 7 is not on mission 'cli'" in err and "(alive: 0, 1)" in err
         assert "Traceback" not in err
-        vehicles.append(await _vehicle(port, 2, bytes.fromhex(KEY_HEX), obeys=False))
+        vehicles.append(await reporting_vehicle(port, 2, bytes.fromhex(KEY_HEX), obeys=False))
         code, out, err = await _mesh_return(port, key_file, "--timeout", "1.5")
         assert code == 1 and "vehicle 2: no acknowledgement" in out
         assert "not acknowledged within 1.5 s: 2" in err

@@ -217,6 +217,8 @@ class DemoConfig:
     topology: str = "chain"
     hidden_obstacles: Path | None = None
     """GeoJSON polygons the vehicles' proximity sensors see and the agents are not given."""
+    gcs: str | None = None
+    """Also start the ground station, serving on this HOST:PORT."""
 
 
 class Fleet:
@@ -492,8 +494,10 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
     airborne: float | None = None  # when the first vehicle started exploring (take-off done)
     last_print = 0.0
     logs: list[Any] = []
+    gcs = None
     try:
         fleet.start()
+        gcs = _start_gcs(cfg, fleet) if cfg.gcs else None
         while fleet.agents_running:
             now = time.monotonic()
             elapsed = now - t0
@@ -530,6 +534,8 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
             time.sleep(0.1)
     finally:
         fleet.stop()
+        if gcs is not None:
+            gcs.stop()
     wall = time.monotonic() - t0
     logs = [read_vehicle_log(fleet.flight_log(i), i) for i in range(cfg.uavs)]
     failures = {
@@ -557,6 +563,24 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
     )
     write_outputs(cfg.out, area, logs, summary)
     return summary
+
+
+def _start_gcs(cfg: DemoConfig, fleet: Fleet) -> Proc:
+    """``uavfleet gcs`` on the fleet's mesh (every daemon), its URL printed once it serves."""
+    from uavfleet.gcs.cli import READY_LINE
+
+    argv = [
+        *fleet._py("gcs", "--mission", cfg.mission, "--area", str(cfg.area)),
+        *("--connect", *(f"tcp/127.0.0.1:{p}" for p in fleet.mports)),
+        *("--http", str(cfg.gcs), "--lease-s", str(cfg.lease_s)),
+        *("--alt-m", str(cfg.base_alt_m), "--alt-sep-m", str(cfg.alt_sep_m)),
+    ]
+    proc = Proc("ground station", argv, fleet.procs_dir / "gcs.log", fleet.env)
+    proc.start()
+    _wait_for_line(proc, READY_LINE, 30.0)
+    url = proc.log_text(own=True).split(f"{READY_LINE}: ", 1)[1].split()[0]
+    print(f"demo: ground station at {url}", file=sys.stderr, flush=True)
+    return proc
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -607,6 +631,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=Path,
         help="GeoJSON polygons only the vehicles' proximity sensors see (not in the area file)",
     )
+    from uavfleet.gcs.cli import http_address
+
+    parser.add_argument(
+        "--gcs",
+        nargs="?",
+        type=lambda text: http_address(text) and text,
+        const="127.0.0.1:8765",
+        metavar="HOST:PORT",
+        help="also serve the ground station page (default address 127.0.0.1:8765); its URL is "
+        "printed",
+    )
     parser.epilog = "Faults" + __doc__.split("Faults", 1)[1] if __doc__ else None
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
 
@@ -638,6 +673,7 @@ def run(args: argparse.Namespace) -> int:
         isolate=args.isolate,
         topology=args.topology,
         hidden_obstacles=args.hidden_obstacles,
+        gcs=args.gcs,
     )
     if cfg.isolate == "netns":
         from uavfleet.demo.netns import Topology, check_namespaces_available
