@@ -69,6 +69,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "uavfleet gcs --mission field1 --connect tcp/127.0.0.1:7447 "
         "--area examples/areas/demo-field.json",
     ),
+    "plan": (
+        "uavfleet.geo.plan_cli",
+        "export an area as a QGroundControl .plan (fence, rally point, mission)",
+        "uavfleet plan export --area examples/areas/demo-field.json --out demo-field.plan --force",
+    ),
 }
 
 #: Exit status of an unexpected exception (a bug): apart from 1 (a mission that ran and

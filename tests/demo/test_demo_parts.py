@@ -53,4 +53,5 @@ def test_summary_counts_first_coverage_overlap_and_returns(tmp_path):
     geo = json.loads(paths["geojson"].read_text())
     tracks = [f for f in geo["features"] if f["properties"].get("role") == "track"]
     assert len(tracks) == 2
+    assert paths["kml"].read_text().count("<Placemark>") == 5 + 2 + 2  # cells, tracks, grid+base
     assert json.loads(paths["summary"].read_text())["cells_per_vehicle"] == [3, 2]

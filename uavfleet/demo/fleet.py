@@ -697,5 +697,8 @@ def run(args: argparse.Namespace) -> int:
         )
     }
     print(json.dumps(brief))
-    print(f"demo: wrote {cfg.out}/summary.json, tracks.png, tracks.geojson", file=sys.stderr)
+    print(
+        f"demo: wrote {cfg.out}/summary.json, tracks.png, tracks.geojson, tracks.kml",
+        file=sys.stderr,
+    )
     return 0 if summary["coverage"] >= 1.0 else 1

@@ -269,7 +269,10 @@ def write_outputs(
     logs: Sequence[VehicleLog],
     summary: Mapping[str, Any],
 ) -> dict[str, Path]:
-    """``summary.json``, ``tracks.png`` and ``tracks.geojson`` under ``out_dir``."""
+    """``summary.json``, ``tracks.png``, ``tracks.geojson`` and ``tracks.kml`` under
+    ``out_dir``."""
+    from uavfleet.geo.kml_export import flight_kml
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     owner = owner_map(logs, area.shape)
@@ -278,6 +281,7 @@ def write_outputs(
         "summary": out / "summary.json",
         "png": out / "tracks.png",
         "geojson": out / "tracks.geojson",
+        "kml": out / "tracks.kml",
     }
     paths["summary"].write_text(json.dumps(summary, indent=2) + "\n")
     cov = summary.get("coverage", 0.0)
@@ -293,4 +297,5 @@ def write_outputs(
     geo = cells_geojson(area, owner.astype(np.int64), tracks)
     mark_obstacles(geo, found)
     paths["geojson"].write_text(json.dumps(geo) + "\n")
+    paths["kml"].write_text(flight_kml(area, owner, tracks), encoding="utf-8")
     return paths

@@ -1,0 +1,68 @@
+"""``uavfleet plan export``: an area as a QGroundControl ``.plan`` (geofence, rally point, a
+take-off / survey area / return mission), for QGC or Mission Planner users.
+
+Example::
+
+    uavfleet plan export --area examples/areas/demo-field.json --out mission.plan
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+from uavfleet.core.errors import UavfleetError
+
+
+def _altitude(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"wants a number of metres, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("action", choices=("export",), help="export: write a QGC .plan")
+    parser.add_argument("--area", required=True, help="area file (origin JSON, GeoJSON, ...)")
+    parser.add_argument("--out", type=Path, required=True, help="the .plan file to write")
+    parser.add_argument(
+        "--alt-m", type=_altitude, default=20.0, help="take-off and survey altitude above home"
+    )
+    parser.add_argument("--force", action="store_true", help="replace an existing --out file")
+
+
+def run(args: argparse.Namespace) -> int:
+    from uavfleet.geo import load_area
+    from uavfleet.geo.plan import plan_document
+
+    out: Path = args.out
+    if out.is_dir():
+        raise UavfleetError(f"--out {out} is a folder; name the .plan file to write")
+    if out.exists() and not args.force:
+        raise UavfleetError(f"{out} exists; pass --force to replace it")
+    if not out.parent.is_dir():
+        raise UavfleetError(f"--out {out}: the folder {out.parent} does not exist")
+    document = plan_document(load_area(args.area), alt_m=args.alt_m)
+    # Written whole or not at all: a temporary beside the target, then renamed over it.
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(document, f, indent=4)
+            f.write("\n")
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    polygons = document["geoFence"]["polygons"]
+    print(
+        f"wrote {out}: a geofence of 1 inclusion and {len(polygons) - 1} exclusion polygon(s), "
+        f"1 rally point, {len(document['mission']['items'])} mission items"
+    )
+    return 0
