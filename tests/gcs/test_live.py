@@ -50,6 +50,10 @@ async def test_state_holds_the_area_the_cells_each_vehicle_covered_and_every_veh
         assert v["alt_m"] == 20.0 + 3.0 * 0 and v["battery_pct"] == 90.0
         assert 0.0 <= v["link_age_s"] < 2.0
         assert len(v["trail"]) >= 1
+    # An obstacle a vehicle finds in flight reaches the page as one.
+    live.vehicles[0].record_obstacles([(5, 6)])
+    state = await _state(live, until=lambda s: s["cells"][5][6] == -3)
+    assert state["cells"][5][6] == -3 and state["cells"][5][5] == -1
 
 
 async def test_the_page_gets_states_pushed_without_the_area(live):

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from uavfleet.core.fusion import FusionMap
 from uavfleet.core.observation import Phase
 from uavfleet.fusion.config import MeshConfig
 from uavfleet.fusion.mesh import Mesh
@@ -72,7 +73,8 @@ class LiveFeed:
         where = f"mission {self.config.mission!r} on {', '.join(self.config.connect)}"
         return await recall(self.mesh, vehicle, timeout_s, where)
 
-    def _owner(self) -> npt.NDArray[Any] | None:
+    def _map(self) -> FusionMap | None:
+        """The fused map, when it is of this area's grid."""
         mesh = self.mesh
         if mesh is None or not mesh.has_map:
             return None
@@ -83,7 +85,7 @@ class LiveFeed:
                 f"{self.area.rows}x{self.area.cols} (another area file?)"
             )
             return None
-        return owner_of(fmap.visits, fmap.explored)
+        return fmap
 
     def vehicles(self) -> list[VehicleView]:
         mesh = self.mesh
@@ -126,11 +128,13 @@ class LiveFeed:
     def state(self, *, with_area: bool = True) -> dict[str, Any]:
         vehicles = self.vehicles()
         elapsed = None if self._t0 is None else time.monotonic() - self._t0
+        fmap = self._map()
         return build_state(
             self.area,
             self.config.mission,
-            self._owner(),
+            None if fmap is None else owner_of(fmap.visits, fmap.explored),
             vehicles,
+            discovered=None if fmap is None else fmap.obstacles,
             mode="live",
             elapsed_s=elapsed,
             with_area=with_area,

@@ -16,8 +16,9 @@ from uavfleet.geo import Area
 from uavfleet.geo.export import PALETTE, area_geojson
 
 SCHEMA = 1
-#: Cell values in ``cells``: an obstacle (outside the area or no-fly), a cell nobody covered.
-OBSTACLE, UNCOVERED = -2, -1
+#: Cell values in ``cells``: an obstacle found in flight (sensed, not declared), an obstacle
+#: of the area file (outside the area or no-fly), a cell nobody covered.
+DISCOVERED, OBSTACLE, UNCOVERED = -3, -2, -1
 #: Trail points kept per vehicle (the newest).
 TRAIL_MAX = 500
 
@@ -61,11 +62,18 @@ def _round(value: float | None, digits: int) -> float | None:
     return None if value is None else round(float(value), digits)
 
 
-def cell_values(area: Area, owner: npt.NDArray[np.integer[Any]] | None) -> list[list[int]]:
-    """``rows x cols`` ints: the covering vehicle, :data:`UNCOVERED` or :data:`OBSTACLE`."""
+def cell_values(
+    area: Area,
+    owner: npt.NDArray[np.integer[Any]] | None,
+    discovered: npt.NDArray[np.bool_] | None = None,
+) -> list[list[int]]:
+    """``rows x cols`` ints: the covering vehicle, :data:`UNCOVERED`, :data:`OBSTACLE` or
+    :data:`DISCOVERED`."""
     cells = np.full(area.shape, UNCOVERED, dtype=np.int64)
     if owner is not None:
         cells[:] = owner
+    if discovered is not None:
+        cells[discovered] = DISCOVERED
     cells[area.obstacles] = OBSTACLE
     rows: list[list[int]] = cells.tolist()
     return rows
@@ -87,6 +95,7 @@ def build_state(
     mode: str,
     elapsed_s: float | None,
     with_area: bool = True,
+    discovered: npt.NDArray[np.bool_] | None = None,
     extra: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The state document (``with_area=False``: without the area's GeoJSON, for pushes)."""
@@ -107,7 +116,7 @@ def build_state(
             "origin": [area.origin_lat_deg, area.origin_lon_deg],
             "base": list(area.base_cell),
         },
-        "cells": cell_values(area, owner),
+        "cells": cell_values(area, owner, discovered),
         "vehicles": [v.to_json() for v in sorted(vehicles, key=lambda v: v.id)],
         **(extra or {}),
     }

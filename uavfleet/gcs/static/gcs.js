@@ -141,6 +141,7 @@ function drawState(state) {
     const who = state.cells[r][c];
     poly.dataset.owner = String(who);
     if (who === -2) { poly.setAttribute("fill", "#444"); poly.setAttribute("fill-opacity", 0.7); }
+    else if (who === -3) { poly.setAttribute("fill", "#8b2e1f"); poly.setAttribute("fill-opacity", 0.75); }
     else if (who >= 0) { poly.setAttribute("fill", colours[who] || "#888"); poly.setAttribute("fill-opacity", 0.45); }
     else { poly.setAttribute("fill", "#fff"); poly.setAttribute("fill-opacity", 0.2); }
   }
