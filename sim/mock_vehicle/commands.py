@@ -80,6 +80,12 @@ def execute(v: MockVehicle, command: int, p: tuple[float, ...], *, frame: int | 
     if command == M.MAV_CMD_GET_HOME_POSITION:
         v.send_now(M.MAVLINK_MSG_ID_HOME_POSITION)
         return RESULT_ACCEPTED
+    if command == M.MAV_CMD_DO_FENCE_ENABLE:
+        if int(p[0]) not in (0, 1):
+            return RESULT_UNSUPPORTED  # 2 (disable the floor only) is not simulated
+        v.copter.fence.enabled = bool(int(p[0]))
+        v.params["FENCE_ENABLE"] = float(int(p[0]))
+        return RESULT_ACCEPTED
     if command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
         return v.streams.set_interval(int(p[0]), p[1], v.copter.sim_t)
     return RESULT_UNSUPPORTED

@@ -24,6 +24,7 @@ DEFAULT_RATES_HZ: dict[str, float] = {
     "GPS_RAW_INT": 2.0,
     "BATTERY_STATUS": 1.0,
     "EXTENDED_SYS_STATE": 1.0,
+    "FENCE_STATUS": 1.0,
     "HOME_POSITION": 0.2,
     "OBSTACLE_DISTANCE": 10.0,  # only with a proximity sensor (``obstacles``)
 }

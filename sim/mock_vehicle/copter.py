@@ -14,6 +14,7 @@ from collections.abc import Callable
 from typing import Any
 
 from sim.mock_vehicle.config import MockState, MockVehicleConfig
+from sim.mock_vehicle.fence import BREACH_NONE, Geofence
 from sim.mock_vehicle.kinematics import MAX_STEP_S, BatteryModel, PointMass
 from sim.mock_vehicle.proximity import Surroundings
 from uavfleet.mavlink.link import dialect
@@ -90,6 +91,8 @@ class Copter:
         self.guard_stops = 0
         self._refused: tuple[float, float] | None = None  # the last target the guard refused
         self._halted = False  # stopped by the guard since the last accepted target
+        self.fence = Geofence()
+        """The geofence the autopilot holds and enforces (uploaded, enabled by the agent)."""
 
     # ------------------------------------------------------------------------ derived state
     @property
@@ -164,6 +167,7 @@ class Copter:
         if self.body.speed_m_s > 0.5:
             self.yaw_rad = math.atan2(self.body.ve, self.body.vn)
         self._check_battery()
+        self._check_fence()
 
     def _current_target(self) -> tuple[float, float, float]:
         b = self.body
@@ -228,6 +232,25 @@ class Copter:
             self._disarm("battery failsafe")
         elif self.mode not in (RTL, LAND):
             self._say(M.MAV_SEVERITY_CRITICAL, "Battery failsafe: changed to RTL Mode")
+            self._set_mode(RTL)
+
+    def _check_fence(self) -> None:
+        """A breach while flying: RTL (FENCE_ACTION 1), once per breach; back inside clears it."""
+        fence, b = self.fence, self.body
+        if not fence.enabled or not self.armed or self.landed:
+            fence.breached = False
+            return
+        kind = fence.breach(b.east_m, b.north_m, b.up_m)
+        if kind == BREACH_NONE:
+            fence.breached = False
+            return
+        if fence.breached:
+            return
+        fence.breached, fence.breach_type = True, kind
+        fence.breach_count += 1
+        fence.breach_time_ms = int(self.sim_t * 1000)
+        if self.mode not in (RTL, LAND):
+            self._say(M.MAV_SEVERITY_CRITICAL, "Fence breached: changed to RTL Mode")
             self._set_mode(RTL)
 
     # ------------------------------------------------------------------------ commands

@@ -1,7 +1,8 @@
 """Parameters: PARAM_REQUEST_LIST / _READ and PARAM_SET over ArduCopter-named values.
 
-Two are live: RTL_ALT sets the return altitude and WPNAV_SPEED the cruise speed; SYSID_THISMAV and
-SIM_SPEEDUP are read-only; the rest are stored and echoed, as a ground station expects.
+Live: RTL_ALT sets the return altitude, WPNAV_SPEED the cruise speed, FENCE_ENABLE and
+FENCE_ALT_MAX the geofence (its action is RTL, FENCE_ACTION 1); SYSID_THISMAV and SIM_SPEEDUP are
+read-only; the rest are stored and echoed, as a ground station expects.
 """
 
 from __future__ import annotations
@@ -35,6 +36,11 @@ def initial_params(cfg: MockVehicleConfig) -> dict[str, float]:
         "BATT_FS_LOW_ACT": 2.0,
         "BATT_LOW_PCT": cfg.battery_failsafe_pct,
         "FS_EKF_ACTION": 1.0,
+        "FENCE_ENABLE": 0.0,
+        "FENCE_TYPE": 7.0,  # max altitude | circle | polygon
+        "FENCE_ACTION": 1.0,  # RTL
+        "FENCE_ALT_MAX": 100.0,
+        "FENCE_MARGIN": 2.0,
         "SIM_SPEEDUP": cfg.time_scale,
     }
 
@@ -76,6 +82,10 @@ def on_param_set(v: MockVehicle, msg: Message) -> None:
         v.copter.rtl_alt_m = max(1.0, value / 100.0)
     elif name == "WPNAV_SPEED":
         v.copter.speed_m_s = max(0.1, value / 100.0)
+    elif name == "FENCE_ENABLE":
+        v.copter.fence.enabled = value >= 0.5
+    elif name == "FENCE_ALT_MAX":
+        v.copter.fence.alt_max_m = value
     v.emit(_param_value(v, name))
 
 

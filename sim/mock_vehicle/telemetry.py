@@ -117,7 +117,9 @@ def encode_sys_status(c: Copter, mav: Any) -> Message:
         health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
     if c.arming_problem() is not None:
         health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
-    enabled = _SENSORS & ~M.MAV_SYS_STATUS_GEOFENCE
+    enabled = _SENSORS if c.fence.enabled else _SENSORS & ~M.MAV_SYS_STATUS_GEOFENCE
+    if c.fence.breached:
+        health &= ~M.MAV_SYS_STATUS_GEOFENCE
     return mav.sys_status_encode(
         _SENSORS,
         enabled,
@@ -226,6 +228,13 @@ def encode_obstacle_distance(c: Copter, mav: Any) -> Message:
     return c.surroundings.encode(mav, int(c.sim_t * 1e6), c.body.east_m, c.body.north_m)
 
 
+def encode_fence_status(c: Copter, mav: Any) -> Message:
+    f = c.fence
+    return mav.fence_status_encode(
+        int(f.breached), f.breach_count, f.breach_type, f.breach_time_ms & 0xFFFFFFFF
+    )
+
+
 ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: encode_heartbeat,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: encode_global_position,
@@ -236,6 +245,7 @@ ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_BATTERY_STATUS: encode_battery_status,
     M.MAVLINK_MSG_ID_HOME_POSITION: encode_home,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: encode_extended,
+    M.MAVLINK_MSG_ID_FENCE_STATUS: encode_fence_status,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: encode_autopilot_version,
     M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: encode_obstacle_distance,
 }

@@ -13,14 +13,15 @@ as a vehicle, and ``uavfleet mock-vehicle`` runs it from the command line. What 
   low-battery failsafe to RTL;
 - with ``obstacles``, streams OBSTACLE_DISTANCE (a 360-degree proximity sensor) and guards
   against collisions: a move into an obstacle is refused or halted, with a STATUSTEXT;
-- answers PARAM_*, an empty mission list, TIMESYNC and PING;
+- answers PARAM_*, TIMESYNC and PING; keeps a geofence (uploaded and downloaded over the mission
+  protocol) and enforces it (a breach switches to RTL; FENCE_STATUS), no flight plan;
 - injects faults: packet loss each way, latency, link outages, GPS loss, an early battery failsafe
   and a crash (it goes silent for good).
 
 This module is the vehicle's lifecycle, its loop and its message dispatch; the rest of the package
 does the work: ``copter`` (flight rules and physics), ``telemetry`` (encoders, stream schedule),
-``commands``, ``params``, ``missions`` (what each incoming message does), ``faults`` (the link
-faults), ``config``.
+``commands``, ``params``, ``missions`` (what each incoming message does), ``fence`` (the
+geofence), ``faults`` (the link faults), ``config``.
 
 ``time_scale`` makes simulated time run faster than wall time: streams, kinematics, battery and the
 fault schedule (all given in simulated seconds) scale together; added latency is wall time.

@@ -5,7 +5,9 @@ splits its plugins.
   streams (positions, battery, modes), link age, and waits on it;
 - ``vehicle.action`` (:class:`~uavfleet.mavlink.action.Action`): modes, arming, take-off, go to,
   land, return to launch, speed;
-- the commands of both go through ONE retry policy
+- ``vehicle.fence`` (:class:`~uavfleet.mavlink.fence.Fence`): the autopilot's geofence, uploaded
+  over the mission protocol, read back and enabled;
+- the commands of all three go through ONE retry policy
   (:class:`~uavfleet.mavlink.commands.RetryPolicy`) and come back as typed
   :class:`~uavfleet.mavlink.commands.CommandResult` values.
 
@@ -26,6 +28,7 @@ from uavfleet.mavlink.commands import Commander, RetryPolicy
 from uavfleet.mavlink.endpoint import Endpoint
 from uavfleet.mavlink.errors import MavlinkError
 from uavfleet.mavlink.feed import TelemetryFeed
+from uavfleet.mavlink.fence import Fence
 from uavfleet.mavlink.link import MavlinkLink
 from uavfleet.mavlink.telemetry import GpsFix, Telemetry
 
@@ -113,6 +116,7 @@ class Vehicle:
             alt_tolerance_m=alt_tolerance_m,
             resend_target_s=resend_target_s,
         )
+        self.fence = Fence(self.commands)
         self._remove_handler = link.add_handler(self._on_message)
 
     @property

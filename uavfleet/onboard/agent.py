@@ -30,7 +30,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -52,6 +52,7 @@ from uavfleet.onboard.watchdog import Watchdog
 
 if TYPE_CHECKING:
     from uavfleet.fusion.codec import VehicleState
+    from uavfleet.mavlink.fence import FencePolygon
 
 __all__ = ["Agent", "AgentConfig", "AgentError", "FlightPhase", "FlightSettings", "FlightSummary"]
 
@@ -72,8 +73,11 @@ class Agent:
         flight_log: FlightLog,
         battery: BatteryMonitor | None = None,
         make_state: Callable[..., VehicleState] | None = None,
+        fence: Sequence[FencePolygon] = (),
     ) -> None:
         self.cfg = config
+        self.fence = tuple(fence)
+        """The area as the autopilot's geofence, installed before take-off (none: not asked)."""
         self.inbox = Inbox()
         self.fs = config.flight
         self.area = area
@@ -217,6 +221,8 @@ class Agent:
             )
         self.cell = self._launch = start
         self.summary.battery_start_pct = t.battery_remaining_pct
+        if self.fence:
+            await self.pilot.install_fence(self.fence, self.fs.fence_ceiling_m(self.cfg.num_agents))
         # Distinct draws per vehicle.
         self.nav.decider.reset([start], seed=self.fs.seed + self.cfg.vehicle_id)
 

@@ -13,6 +13,8 @@ logs of several vehicles up), ``vehicle`` (the agent id) and ``event``. Events a
 * ``sense``: ``cell`` (where the proximity scan was taken), ``obstacles`` (the cells it added to
   the map) or ``error`` (no fresh scan in time).
 * ``position``: ``lat_deg``, ``lon_deg``, ``alt_m``, ``battery_pct`` (sampled, not every message).
+* ``fence``: ``what`` (installed), ``polygons``, ``alt_max_m``, ``took_s``: the geofence the
+  autopilot holds, before take-off.
 * ``battery``: ``battery_pct``, ``cost_home_pct``, ``per_m``, ``per_s`` when a return is decided.
 * ``mesh``: ``what`` (member-lost, return-requested, ...), ``peer``.
 * ``link``: ``what`` (lost, back), ``age_s``.

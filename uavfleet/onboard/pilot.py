@@ -9,9 +9,9 @@ module's.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Awaitable
+from collections.abc import Awaitable, Sequence
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from uavfleet.core import UavfleetError
 from uavfleet.mavlink.errors import CommandError, FlightInterrupted, MavlinkError
@@ -20,6 +20,9 @@ from uavfleet.onboard.errors import AgentError
 from uavfleet.onboard.flightlog import FlightLog
 from uavfleet.onboard.protocols import VehicleLike
 from uavfleet.onboard.settings import AgentConfig
+
+if TYPE_CHECKING:
+    from uavfleet.mavlink.fence import FencePolygon
 
 T = TypeVar("T")
 
@@ -70,6 +73,26 @@ class Pilot:
                 f"{endpoint} answers but is not ready within {timeout_s:g} s "
                 "(no GPS 3D fix or no home position)"
             ) from None
+
+    async def install_fence(self, polygons: Sequence[FencePolygon], alt_max_m: float) -> None:
+        """The area as the autopilot's own geofence: uploaded, read back and compared, enabled,
+        within ``command_timeout_s``; logged. A vehicle that cannot hold it does not take off."""
+        vid = self.cfg.vehicle_id
+        try:
+            async with asyncio.timeout(self.fs.command_timeout_s):
+                took_s = await self.ask("geofence", self.vehicle.fence.install(polygons, alt_max_m))
+        except TimeoutError:
+            raise self.error(
+                f"geofence: vehicle {vid} did not take the fence within "
+                f"{self.fs.command_timeout_s:g} s"
+            ) from None
+        self.flog.write(
+            "fence",
+            what="installed",
+            polygons=len(polygons),
+            alt_max_m=alt_max_m,
+            took_s=round(took_s, 3),
+        )
 
     async def take_off(self) -> None:
         """GUIDED, arm, climb to this vehicle's layer within ``takeoff_timeout_s``."""

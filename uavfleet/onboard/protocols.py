@@ -19,6 +19,7 @@ from uavfleet.mavlink.telemetry import Position, Telemetry
 if TYPE_CHECKING:
     from uavfleet.fusion.codec import VehicleState
     from uavfleet.mavlink.commands import CommandResult
+    from uavfleet.mavlink.fence import FencePolygon
     from uavfleet.mavlink.stream import Stream
 
 
@@ -66,12 +67,19 @@ class ActionLike(Protocol):
     async def return_to_launch(self, *, wait: bool = True) -> CommandResult: ...
 
 
+class FenceLike(Protocol):
+    async def install(self, polygons: Sequence[FencePolygon], alt_max_m: float) -> float: ...
+
+
 class VehicleLike(Protocol):
     @property
     def telemetry(self) -> TelemetryLike: ...
 
     @property
     def action(self) -> ActionLike: ...
+
+    @property
+    def fence(self) -> FenceLike: ...
 
     async def wait_ready(self) -> Telemetry: ...
 

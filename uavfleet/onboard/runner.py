@@ -25,6 +25,7 @@ from uavfleet.onboard.settings import AgentConfig, FlightSettings, FlightSummary
 if TYPE_CHECKING:  # importing uavfleet.fusion loads zenoh: only fly() needs it
     from uavfleet.fusion.config import MeshConfig
     from uavfleet.geo import Area
+    from uavfleet.mavlink.fence import FencePolygon
 
 log = logging.getLogger(__name__)
 
@@ -70,6 +71,19 @@ def prepare_grid(
         area.obstacles, area.base_cell, loaded.grid_shape, policy_name=f"policy {loaded.name}"
     )
     return area, grid
+
+
+def area_fence_polygons(area: Area) -> list[FencePolygon]:
+    """The area as the autopilot's geofence: the grid as the inclusion polygon, its obstacle
+    blocks as exclusions (the geometry the QGroundControl plan export writes too)."""
+    from uavfleet.geo.fence import area_fence
+    from uavfleet.mavlink.fence import FencePolygon
+
+    fence = area_fence(area)
+    return [
+        FencePolygon(True, fence.inclusion),
+        *(FencePolygon(False, ring) for ring in fence.exclusions),
+    ]
 
 
 async def fly(options: FlyOptions) -> FlightSummary:
@@ -119,6 +133,7 @@ async def fly(options: FlyOptions) -> FlightSummary:
             mesh = await stack.enter_async_context(Mesh.open(mesh_cfg))
             agent = Agent(
                 cfg,
+                fence=area_fence_polygons(area),
                 area=area,
                 decider=decider,
                 vehicle=vehicle,

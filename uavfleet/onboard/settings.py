@@ -44,6 +44,13 @@ class FlightSettings:
     the simulator's ``sense_radius``; the sensor's range must reach the window's corners."""
     sense_timeout_s: float = 1.0
     """Longest wait on arrival for a fresh proximity scan (vehicles without a sensor: none)."""
+    fence_margin_m: float = 10.0
+    """The geofence's ceiling is this far above the fleet's highest layer."""
+
+    def fence_ceiling_m(self, num_agents: int) -> float:
+        """FENCE_ALT_MAX: the top layer of ``num_agents`` vehicles plus the margin."""
+        top = self.base_alt_m + self.alt_separation_m * max(0, num_agents - 1)
+        return top + self.fence_margin_m
 
 
 @dataclass(frozen=True, slots=True)

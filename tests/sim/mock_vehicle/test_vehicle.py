@@ -45,7 +45,6 @@ async def test_every_command_long_and_int_is_acknowledged():
         M.MAV_CMD_DO_SET_SERVO,
         M.MAV_CMD_PREFLIGHT_CALIBRATION,
         31000,
-        M.MAV_CMD_DO_FENCE_ENABLE,
     ]
     known = [
         M.MAV_CMD_REQUEST_MESSAGE,
@@ -59,6 +58,7 @@ async def test_every_command_long_and_int_is_acknowledged():
         M.MAV_CMD_NAV_LAND,
         M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
         M.MAV_CMD_DO_REPOSITION,
+        M.MAV_CMD_DO_FENCE_ENABLE,
     ]
     async with gcs_and_mock() as (gcs, mock):
         await gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT", timeout_s=2)
@@ -182,7 +182,7 @@ async def test_params_missions_timesync_ping():
             lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "WPNAV_SPEED", timeout_s=2
         )
         assert read.param_value == 500
-        for mission_type in (0, 1, 2):  # mission, fence, rally: all empty
+        for mission_type in (0, 1, 2):  # mission, fence, rally: all empty at power-up
             gcs.send(gcs.mav.mission_request_list_encode(2, 1, mission_type))
             count = await gcs.wait_for(
                 lambda m, t=mission_type: m.get_type() == "MISSION_COUNT" and m.mission_type == t,
