@@ -20,6 +20,7 @@ import signal
 import sys
 from pathlib import Path
 
+from uavfleet.argtypes import positive_float
 from uavfleet.core.errors import UavfleetError
 
 READY_LINE = "ground station ready"
@@ -40,16 +41,6 @@ def http_address(text: str) -> tuple[str, int]:
     if not sep or not 1 <= number <= 65535:
         raise argparse.ArgumentTypeError(f"port must be in 1..65535, got {text!r}")
     return host, number
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"wants a number, got {text!r}") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -79,13 +70,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--tiles", help="optional map tile URL with {z}/{x}/{y} (default: no tiles, a plain grid)"
     )
-    parser.add_argument("--lease-s", type=_positive, default=3.0, help="Zenoh link lease, s")
+    parser.add_argument("--lease-s", type=positive_float, default=3.0, help="Zenoh link lease, s")
     parser.add_argument("--zenoh-config", help="Zenoh JSON5 config file, passed through (TLS)")
     parser.add_argument(
-        "--alt-m", type=_positive, default=20.0, help="the fleet's layer 0 altitude (as fly)"
+        "--alt-m", type=positive_float, default=20.0, help="the fleet's layer 0 altitude (as fly)"
     )
     parser.add_argument(
-        "--alt-sep-m", type=_positive, default=3.0, help="the fleet's altitude step (as fly)"
+        "--alt-sep-m", type=positive_float, default=3.0, help="the fleet's altitude step (as fly)"
     )
 
 

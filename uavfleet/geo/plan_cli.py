@@ -10,22 +10,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import tempfile
 from pathlib import Path
 
+from uavfleet.argtypes import positive_float
 from uavfleet.core.errors import UavfleetError
-
-
-def _altitude(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"wants a number of metres, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--area", required=True, help="area file (origin JSON, GeoJSON, ...)")
     parser.add_argument("--out", type=Path, required=True, help="the .plan file to write")
     parser.add_argument(
-        "--alt-m", type=_altitude, default=20.0, help="take-off and survey altitude above home"
+        "--alt-m", type=positive_float, default=20.0, help="take-off and survey altitude above home"
     )
     parser.add_argument("--force", action="store_true", help="replace an existing --out file")
 
