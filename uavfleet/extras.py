@@ -14,6 +14,7 @@ TRAINING_STACK = ("numba", "pettingzoo", "gymnasium", "matplotlib", "tqdm")
 #: top-level module -> (extra, what that extra is)
 PROVIDED_BY: dict[str, tuple[str, str]] = {
     "torch": ("fly", "the policy runtime"),
+    "aiohttp": ("fly", "the ground station's web server"),
     **{name: ("train", "the training stack") for name in TRAINING_STACK},
 }
 
@@ -25,6 +26,7 @@ NEEDS: dict[str, tuple[str, ...]] = {
     "eval": TRAINING_STACK,
     "sim": TRAINING_STACK,
     "demo": ("matplotlib",),  # the report's figure, drawn after the mission has flown
+    "gcs": ("aiohttp",),
 }
 
 
