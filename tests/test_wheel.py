@@ -26,6 +26,7 @@ FLIGHT_PACKAGES = [
     "uavfleet.mavlink",
     "uavfleet.fusion",
     "uavfleet.onboard",
+    "uavfleet.gcs",
     "uavfleet.baselines",
     "uavfleet.policies",
 ]
