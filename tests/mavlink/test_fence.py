@@ -75,24 +75,21 @@ async def _breach(vehicle, mock, east_m: float, north_m: float, alt_m: float) ->
     assert abs(east) < 1.0 and abs(north) < 1.0 and not state.armed  # home, landed
 
 
-async def test_leaving_the_area_is_caught_by_the_fence_and_the_vehicle_comes_home():
+@pytest.mark.parametrize(
+    ("alt_max_m", "north_m", "alt_m", "breach"),
+    [(40.0, 80.0, 10.0, BREACH_BOUNDARY), (12.0, 0.0, 20.0, BREACH_MAXALT)],
+    ids=["out-of-the-area", "through-the-ceiling"],
+)
+async def test_a_breach_is_caught_by_the_fence_and_the_vehicle_comes_home(
+    alt_max_m, north_m, alt_m, breach
+):
     async with vehicle_and_mock() as (vehicle, mock):
         async with asyncio.timeout(60):
             await vehicle.wait_ready()
-            await vehicle.fence.install([_square(vehicle, 30.0)], alt_max_m=40.0)
-            await fly_up(vehicle, 10.0)
-            await _breach(vehicle, mock, 0.0, 80.0, 10.0)
-            assert mock.copter.fence.breach_type == BREACH_BOUNDARY
-
-
-async def test_climbing_through_the_ceiling_is_a_breach_too():
-    async with vehicle_and_mock() as (vehicle, mock):
-        async with asyncio.timeout(60):
-            await vehicle.wait_ready()
-            await vehicle.fence.install([_square(vehicle, 30.0)], alt_max_m=12.0)
+            await vehicle.fence.install([_square(vehicle, 30.0)], alt_max_m=alt_max_m)
             await fly_up(vehicle, 8.0)
-            await _breach(vehicle, mock, 0.0, 0.0, 20.0)
-            assert mock.copter.fence.breach_type == BREACH_MAXALT
+            await _breach(vehicle, mock, 0.0, north_m, alt_m)
+            assert mock.copter.fence.breach_type == breach
 
 
 def test_the_mock_fence_rules_inclusion_exclusion_and_ceiling():
