@@ -76,15 +76,15 @@ class Pilot:
 
     async def install_fence(self, polygons: Sequence[FencePolygon], alt_max_m: float) -> None:
         """The area as the autopilot's own geofence: uploaded, read back and compared, enabled,
-        within ``command_timeout_s``; logged. A vehicle that cannot hold it does not take off."""
+        within ``fence_timeout_s``; logged. A vehicle that cannot hold it does not take off."""
         vid = self.cfg.vehicle_id
         try:
-            async with asyncio.timeout(self.fs.command_timeout_s):
+            async with asyncio.timeout(self.fs.fence_timeout_s):
                 took_s = await self.ask("geofence", self.vehicle.fence.install(polygons, alt_max_m))
         except TimeoutError:
             raise self.error(
                 f"geofence: vehicle {vid} did not take the fence within "
-                f"{self.fs.command_timeout_s:g} s"
+                f"{self.fs.fence_timeout_s:g} s"
             ) from None
         self.flog.write(
             "fence",

@@ -44,6 +44,9 @@ class FlightSettings:
     the simulator's ``sense_radius``; the sensor's range must reach the window's corners."""
     sense_timeout_s: float = 1.0
     """Longest wait on arrival for a fresh proximity scan (vehicles without a sensor: none)."""
+    fence_timeout_s: float = 60.0
+    """Longest the geofence install may take (each of its ~2 messages per vertex is resent on
+    a lossy link: at 20 % loss both ways a dozen vertices take some 15 s)."""
     fence_margin_m: float = 10.0
     """The geofence's ceiling is this far above the fleet's highest layer."""
 
