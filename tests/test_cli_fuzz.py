@@ -40,6 +40,14 @@ BASE = {
     "mesh": ["mesh", "status", "--mission", "fz", "--connect", "tcp/127.0.0.1:9"],
     "mock-vehicle": ["mock-vehicle", "--listen", "udpin:127.0.0.1:0", "--duration", "1"],
     "demo": ["demo", "--uavs", "1", "--out", "out/demo"],
+    "gcs": [
+        "gcs", "--mission", "fz", "--connect", "tcp/127.0.0.1:9",
+        "--area", "examples/areas/demo-field.json", "--http", "127.0.0.1:0",
+    ],
+    "plan": [
+        "plan", "export", "--area", "examples/areas/demo-field.json", "--out", "out/fz.plan",
+        "--force",
+    ],
 }  # fmt: skip
 
 #: Values a user might type by mistake (or on purpose), for any option.
@@ -95,6 +103,10 @@ def _extra(command: str) -> st.SearchStrategy[list[str]]:
         st.one_of(st.sampled_from(NASTY), st.text(max_size=8)),
     )
     return st.lists(pair, min_size=1, max_size=3).map(lambda ps: [x for p in ps for x in p])
+
+
+def test_every_command_has_a_base_line() -> None:
+    assert set(BASE) == set(COMMANDS)
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))

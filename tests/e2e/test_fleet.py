@@ -137,4 +137,9 @@ async def test_a_battery_failsafe_sends_one_home_while_the_others_finish(field_5
     assert v2["landed_at_base"]  # RTL lands at its launch point, next to the base
     others = [summary["vehicles"][str(i)] for i in (0, 1)]
     assert all(v["return_reason"] == "covered" and v["landed_at_base"] for v in others)
-    assert summary["cells_per_vehicle"][2] < min(summary["cells_per_vehicle"][:2])
+    # From the moment its autopilot took over, vehicle 2 covered nothing: the failsafe, not the
+    # policy, flew it home. (How the other two split the rest is the fleet's business.)
+    records = list(read_flight_log(tmp_path / "out" / "logs" / "uav_2.jsonl"))
+    (takeover,) = [i for i, r in enumerate(records) if r.get("what") == "took-over"]
+    assert any(r["event"] == "visit" for r in records[:takeover])
+    assert not [r for r in records[takeover:] if r["event"] == "visit" and r["new"]]
