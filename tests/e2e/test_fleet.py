@@ -16,12 +16,12 @@ pytestmark = [pytest.mark.e2e, pytest.mark.zenoh, pytest.mark.slow]
 SCALE = 10.0
 
 
-async def fly_demo(area, out, faults=(), uavs=3, timeout_s=90.0, hidden=None):
+async def fly_demo(area, out, faults=(), uavs=3, timeout_s=90.0, hidden=None, policy=None):
     cfg = DemoConfig(
         hidden_obstacles=hidden,
         uavs=uavs,
         area=area,
-        policy=flight_policy(),
+        policy=policy or flight_policy(),
         faults=parse_faults(list(faults), uavs),
         time_scale=SCALE,
         out=out,

@@ -81,6 +81,10 @@ def test_six_hosts_across_a_two_relay_chain_survive_a_cut_and_a_crash(field_40x4
         progress=False,
         isolate="netns",
         topology="chain",
+        # The test is about the network, not the battery: at the default drain a mission slowed
+        # by a loaded machine (the agents think slower while the mocks' clocks run on) ran the
+        # batteries down before the area was done.
+        extra_vehicle_args=["--battery-drain-per-s", "0.01"],
     )
     summary = run_demo(cfg)
     net = summary["network"]

@@ -212,6 +212,8 @@ class DemoConfig:
     patience: int = 5
     lease_s: float = 2.0
     extra_fly_args: list[str] = field(default_factory=list)
+    extra_vehicle_args: list[str] = field(default_factory=list)
+    """Appended to every mock vehicle's command line (e.g. a slower battery drain)."""
     isolate: str = "none"
     """``netns``: every vehicle a host of its own behind relays (:mod:`uavfleet.demo.netns`)"""
     topology: str = "chain"
@@ -334,6 +336,7 @@ class Fleet:
         )
         if cfg.hidden_obstacles is not None:
             argv += ["--obstacles", str(cfg.hidden_obstacles)]
+        argv += cfg.extra_vehicle_args
         for f in cfg.faults:
             if f.vehicle not in (None, i):
                 continue
