@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import asyncio
-
 import numpy as np
 import pytest
 
 from tests.e2e.conftest import flight_policy
 from tests.e2e.sim_side import simulate
-from tests.e2e.test_fleet import hidden_block
-from uavfleet.demo.fleet import DemoConfig, run_demo
+from tests.e2e.test_fleet import fly_demo, hidden_block
 from uavfleet.geo import load_area
 
 pytestmark = [pytest.mark.e2e, pytest.mark.zenoh]
@@ -24,17 +21,7 @@ async def test_same_scenario_same_policy_covers_fully_in_sim_and_in_flight(field
     area = load_area(field_5x6)
     scenario = area.to_scenario(num_agents=3)
     in_sim = simulate(scenario, policy)
-    cfg = DemoConfig(
-        uavs=3,
-        area=field_5x6,
-        policy=policy,
-        time_scale=10.0,
-        out=tmp_path / "out",
-        timeout_s=90.0,
-        progress=False,
-    )
-    async with asyncio.timeout(150):
-        flown = await asyncio.to_thread(run_demo, cfg)
+    flown = await fly_demo(field_5x6, tmp_path / "out", policy=policy)
     # Same start cells on both sides (the area's own clustering at the base).
     assert flown["starts"] == [list(s) for s in scenario.starts]
     assert in_sim["coverage"] == 1.0 and flown["coverage"] == 1.0
@@ -122,18 +109,8 @@ async def test_under_hidden_obstacles_sim_and_flight_both_cover_every_reachable_
     policy = flight_policy()
     area = load_area(field_5x6)
     in_sim = simulate(_hidden_scenario(area, BLOCK), policy)
-    cfg = DemoConfig(
-        uavs=3,
-        area=field_5x6,
-        policy=policy,
-        time_scale=10.0,
-        out=tmp_path / "out",
-        timeout_s=90.0,
-        progress=False,
-        hidden_obstacles=hidden_block(field_5x6, tmp_path / "hidden.geojson", 1, 1, 2, 2),
-    )
-    async with asyncio.timeout(150):
-        flown = await asyncio.to_thread(run_demo, cfg)
+    hidden = hidden_block(field_5x6, tmp_path / "hidden.geojson", 1, 1, 2, 2)
+    flown = await fly_demo(field_5x6, tmp_path / "out", hidden=hidden, policy=policy)
     reachable = area.free_cells - len(BLOCK)
     assert in_sim["coverage"] == 1.0 and flown["coverage"] == 1.0
     assert sum(in_sim["cells_per_agent"]) == sum(flown["cells_per_vehicle"]) == reachable
