@@ -10,8 +10,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from uavfleet.core.observation import VISIT_NORM
+
 EXPLORING, RETURNING, DONE = 0, 1, 2
 VISIT_MAX = 65535
+VISIT_CAP = int(VISIT_NORM)  # visits at which the visitation channel reads 1
 
 # Indices into the reward weight vector (World builds it from RewardConfig in this order).
 W_NEW, W_FRONTIER, W_REVISIT, W_ILLEGAL, W_LAZY, W_COMPLETION, W_HOME, W_LAMBDA = range(8)
@@ -231,6 +234,29 @@ def sense_into(b, m, c, truth, radius, known, reach, explored, left, base, w, qu
     return stamp
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _touch(b, m, c, mark, cells, count):  # type: ignore[no-untyped-def]
+    """Note that cell ``c`` of copy ``m`` changed (once until the observation catches up)."""
+    if not mark[b, m, c]:
+        mark[b, m, c] = True
+        cells[b, m, count[b, m]] = c
+        count[b, m] += 1
+
+
+@njit(cache=True, nogil=True)
+def _touch_sensed(b, m, c, truth, radius, known, w, mark, cells, count):  # type: ignore[no-untyped-def]
+    """Note the cells :func:`sense_into` is about to learn as obstacles (before it runs)."""
+    hw = truth.shape[1]
+    h = hw // w
+    r0 = c // w
+    c0 = c % w
+    for rr in range(max(0, r0 - radius), min(h, r0 + radius + 1)):
+        for cc in range(max(0, c0 - radius), min(w, c0 + radius + 1)):
+            x = rr * w + cc
+            if truth[b, x] and not known[b, m, x]:
+                _touch(b, m, x, mark, cells, count)
+
+
 @njit(cache=True, nogil=True)
 def merge_snapshot(  # type: ignore[no-untyped-def]
     b,
@@ -322,6 +348,9 @@ def step(  # type: ignore[no-untyped-def]
     alive,  # bool [B, N] (updated)
     present,  # bool [B, N] shown to teammates: alive, or lost less than a lease ago (updated)
     lease,  # steps between a loss and its teammates learning of it
+    dirty_mark,  # bool [B, M, HW] cells of each copy changed since the last observation
+    dirty_cells,  # int32 [B, M, HW] those cells, in the first dirty_count[b, m] entries
+    dirty_count,  # int64 [B, M]
 ):
     """One step of every environment; False (and nothing changed) if an action is not 0..4."""
     n_envs, n_agents = pos.shape
@@ -427,6 +456,7 @@ def step(  # type: ignore[no-untyped-def]
             if visits[b, m, i, c] < VISIT_MAX:
                 visits[b, m, i, c] += 1
                 lfusion[b, m, c] += 1
+            _touch(b, m, c, dirty_mark, dirty_cells, dirty_count)
             if per_agent:
                 if not gt_explored[b, c]:
                     gt_explored[b, c] = True
@@ -437,6 +467,8 @@ def step(  # type: ignore[no-untyped-def]
                 gt_left[b] -= 1
             visited_by[b, c] |= np.int64(1) << i
             if sensing[b]:
+                _touch_sensed(b, m, c, truth, radius, known, width, dirty_mark, dirty_cells,
+                              dirty_count)  # fmt: skip
                 stamp = sense_into(
                     b, m, c, truth, radius, known, reach, explored, left, base, width, queue,
                     seen, stamp,
@@ -464,8 +496,11 @@ def step(  # type: ignore[no-untyped-def]
                         c, cnt = due, due_cnt
                     if c >= 0 and alive[b, d]:
                         deliver(b, d, s, c, cnt, explored, visits, lfusion, left)
+                        _touch(b, d, c, dirty_mark, dirty_cells, dirty_count)
                         # the delta carries what its sender sensed on entering c
                         if sensing[b]:
+                            _touch_sensed(b, d, c, truth, radius, known, width, dirty_mark,
+                                          dirty_cells, dirty_count)  # fmt: skip
                             stamp = sense_into(
                                 b, d, c, truth, radius, known, reach, explored, left, base,
                                 width, queue, seen, stamp,
@@ -478,8 +513,10 @@ def step(  # type: ignore[no-untyped-def]
                 explored0 = explored[b].copy()
                 visits0 = visits[b].copy()
                 known0 = known[b].copy()
-                for s in range(n_agents):
-                    for d in range(n_agents):
+                lfusion0 = lfusion[b].copy()
+                for d in range(n_agents):
+                    merged = False
+                    for s in range(n_agents):
                         # a lost UAV sends no snapshot; nothing is merged into its copy
                         if s == d or not snap_keep[b, s, d] or not alive[b, s] or not alive[b, d]:
                             continue
@@ -487,6 +524,15 @@ def step(  # type: ignore[no-untyped-def]
                             b, d, explored0[s], visits0[s], known0[s], explored, visits, lfusion,
                             left, known, reach, base, width, queue, seen, stamp,
                         )  # fmt: skip
+                        merged = True
+                    if merged:  # note the cells the snapshots changed
+                        for c in range(hw):
+                            if (
+                                explored[b, d, c] != explored0[d, c]
+                                or known[b, d, c] != known0[d, c]
+                                or lfusion[b, d, c] != lfusion0[d, c]
+                            ):
+                                _touch(b, d, c, dirty_mark, dirty_cells, dirty_count)
         # 6. rewards, completion, phases, end of episode
         for i in range(n_agents):
             if illegal_out[b, i] and by_policy[i]:
@@ -563,3 +609,120 @@ def map_tables(obstacles, base, nbr, dist, home):  # type: ignore[no-untyped-def
                 if n >= 0 and dist[n] == dist[cell] - 1:
                     home[cell] = a
                     break
+
+
+@njit(cache=True, nogil=True)
+def comm_draws(gens, loss, snapshot_every, snapshot_loss, t, offdiag, lost, keep):  # type: ignore[no-untyped-def]
+    """This step's draws of the communication model, env by env from its own generator (a numba
+    typed list), in the order the numpy code drew them: ``N x N`` delta-loss draws when ``loss``
+    > 0 (``lost``), then, on a snapshot step with ``snapshot_loss`` > 0, ``N x N`` snapshot draws
+    (``keep``: the snapshot from s reaches d). The numbers are the generators' own stream."""
+    n_envs, n_agents, _ = lost.shape
+    for b in range(n_envs):
+        g = gens[b]
+        for s in range(n_agents):
+            for d in range(n_agents):
+                lost[b, s, d] = loss > 0.0 and g.random() < loss
+        snap = snapshot_every > 0 and (t[b] + 1) % snapshot_every == 0
+        for s in range(n_agents):
+            for d in range(n_agents):
+                kept = snap and offdiag[s, d]
+                if snap and snapshot_loss > 0.0 and g.random() < snapshot_loss:
+                    kept = False
+                keep[b, s, d] = kept
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _open(b, m, x, explored, known):  # type: ignore[no-untyped-def]
+    """An unexplored cell copy ``m`` does not know as an obstacle (what a frontier borders)."""
+    return not explored[b, m, x] and not known[b, m, x]
+
+
+@njit(cache=True, nogil=True)
+def _frontier(b, m, x, explored, known, w, hw):  # type: ignore[no-untyped-def]
+    """Cell ``x`` of copy ``m`` is explored, not an obstacle, and has an open 4-neighbour."""
+    if not explored[b, m, x] or known[b, m, x]:
+        return False
+    c0 = x % w
+    return (
+        (x >= w and _open(b, m, x - w, explored, known))
+        or (x + w < hw and _open(b, m, x + w, explored, known))
+        or (c0 > 0 and _open(b, m, x - 1, explored, known))
+        or (c0 < w - 1 and _open(b, m, x + 1, explored, known))
+    )
+
+
+@njit(cache=True, nogil=True)
+def observe_update(  # type: ignore[no-untyped-def]
+    obs,  # [B, N, 7, HW] the observations of the last call (updated)
+    rebuilt,  # bool [B] envs whose observations were just built in full
+    explored,
+    known,
+    lfusion,
+    pos,
+    phase,
+    present,
+    base_flat,
+    one,  # 1 (float32) or 12 (the uint8 encoding)
+    visit_unit,  # one visit in the visitation channel: 0.25 or 3
+    phase_values,  # the state channel's value per phase, in obs's dtype
+    w,
+    prev_pos,  # int64 [B, N] positions of the last call (updated)
+    prev_present,  # bool [B, N] (updated)
+    dirty_mark,
+    dirty_cells,
+    dirty_count,
+):
+    """Bring the last observations up to date with what the steps since changed, as
+    ``fill_observations`` would write them (tested step by step): at the map cells the step
+    kernel noted, channels 0 and 3-5 and the frontier there and at their 4-neighbours, in every
+    observation that reads that copy (one per agent, or all agents' with a shared map); at the
+    cells UAVs left or entered (or vanished from) the self and teammates channels; the phases on
+    the base cell. Clears the notes."""
+    n_envs, n_agents, _, hw = obs.shape
+    n_copies = explored.shape[1]
+    for b in range(n_envs):
+        for m in range(n_copies):
+            first, last = (m, m + 1) if n_copies > 1 else (0, n_agents)
+            for k in range(dirty_count[b, m]):
+                x = np.int64(dirty_cells[b, m, k])
+                dirty_mark[b, m, x] = False
+                if rebuilt[b]:
+                    continue
+                lf = min(lfusion[b, m, x], VISIT_CAP)
+                for i in range(first, last):
+                    obs[b, i, 0, x] = one if known[b, m, x] else 0
+                    obs[b, i, 3, x] = one if explored[b, m, x] else 0
+                    obs[b, i, 5, x] = lf * visit_unit
+                c0 = x % w
+                for y in (x - w, x + w, x - 1, x + 1, x):
+                    if y < 0 or y >= hw or (y == x - 1 and c0 == 0) or (y == x + 1 and c0 == w - 1):
+                        continue
+                    f = one if _frontier(b, m, y, explored, known, w, hw) else 0
+                    for i in range(first, last):
+                        obs[b, i, 4, y] = f
+            dirty_count[b, m] = 0
+        if not rebuilt[b]:
+            for i in range(n_agents):
+                if pos[b, i] != prev_pos[b, i] or present[b, i] != prev_present[b, i]:
+                    _obs_uav_cell(obs, b, prev_pos[b, i], pos, present, one)
+                    _obs_uav_cell(obs, b, pos[b, i], pos, present, one)
+            for i in range(n_agents):
+                obs[b, i, 6, base_flat[b]] = phase_values[phase[b, i]]
+        for i in range(n_agents):
+            prev_pos[b, i] = pos[b, i]
+            prev_present[b, i] = present[b, i]
+
+
+@njit(cache=True, nogil=True)
+def _obs_uav_cell(obs, b, x, pos, present, one):  # type: ignore[no-untyped-def]
+    """Channels 1 (self) and 2 (teammates shown) of cell ``x`` in every observation of env b."""
+    n_agents = pos.shape[1]
+    shown = 0
+    for j in range(n_agents):
+        if present[b, j] and pos[b, j] == x:
+            shown += 1
+    for i in range(n_agents):
+        here = pos[b, i] == x
+        obs[b, i, 1, x] = one if here else 0
+        obs[b, i, 2, x] = (shown - (1 if here and present[b, i] else 0)) * one

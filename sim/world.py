@@ -29,9 +29,11 @@ loss step and vanish from their teammates' view ``loss_lease`` steps later (docs
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba.typed
 import numpy as np
 import numpy.typing as npt
 
@@ -43,6 +45,8 @@ from uavfleet.core.fusion import frontier_of
 from uavfleet.core.grid import ACTION_MASK_DTYPE, NUM_ACTIONS, ActionMask
 from uavfleet.core.observation import (
     NUM_CHANNELS,
+    OBS_FIXED_POINT,
+    PHASE_FIXED,
     PHASE_VALUES,
     VISIT_NORM,
     Phase,
@@ -217,10 +221,22 @@ class World:
         self._queue_count = np.zeros((B, max(k, 1), N, N), dtype=np.uint16)
         self._noise_rngs: list[np.random.Generator | None] = [None] * B
         self._no_comm = np.zeros((B, N, N), dtype=bool)
-        self._loss_draws = np.zeros((B, N, N), dtype=np.float64)
         self._load_queue = np.zeros(HW, dtype=np.int64)  # BFS scratch of load's sensing
         self._load_seen = np.zeros(HW, dtype=np.int64)
         self._lost = np.zeros((B, N, N), dtype=bool)
+        self._keep = np.zeros((B, N, N), dtype=bool)
+        self._gens: Any = None  # numba typed list of the generators in self._gen_src
+        self._gen_src: list[np.random.Generator] = []
+        # Observations are kept and brought up to date from what each step changed: the step
+        # kernel notes the map cells it changed (dirty_*), observe() redoes those and the UAVs'
+        # cells; an env loaded since (or every env, after a change of dtype) is built in full.
+        self._obs: npt.NDArray[Any] | None = None
+        self._obs_stale = np.ones(B, dtype=bool)
+        self._prev_pos = np.zeros((B, N), dtype=np.int64)
+        self._prev_present = np.ones((B, N), dtype=bool)
+        self._dirty_mark = np.zeros((B, M, HW), dtype=bool)
+        self._dirty_cells = np.zeros((B, M, HW), dtype=np.int32)
+        self._dirty_count = np.zeros((B, M), dtype=np.int64)
         self._outcome = StepOutcome(
             rewards=np.zeros((B, N), dtype=np.float32),
             terminated=np.zeros(B, dtype=bool),
@@ -251,6 +267,13 @@ class World:
         self.__dict__.update(state)
         if not self.per_agent:
             self.gt_explored = self.explored[:, 0]
+        self._obs_stale[:] = True
+        self._gens, self._gen_src = None, []
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_gens"], state["_gen_src"], state["_obs"] = None, [], None  # rebuilt on demand
+        return state
 
     # ------------------------------------------------------------------ loading
 
@@ -302,6 +325,7 @@ class World:
         self.returns[b] = 0.0
         self._queue_cell[b] = -1
         self._queue_count[b] = 0
+        self._obs_stale[b] = True
         opts = self.options
         if (opts.obs_noise > 0.0 or opts.hidden_obstacles > 0.0 or opts.lose_uavs) and rng is None:
             raise ValueError("observation noise, hidden obstacles and losses need a generator")
@@ -368,23 +392,51 @@ class World:
         """Every agent's observation ``[B, N, 7, H, W]`` through the one builder (``float32``,
         or its ``uint8`` fixed-point encoding; ``out``'s dtype wins when given)."""
         B, N, H, W = self.B, self.N, self.H, self.W
-        explored = self.explored
         q = self.options.obs_noise
-        if q > 0.0:
+        if q > 0.0:  # fresh noise every call: nothing to keep
             flips = np.stack([rng.random((N, H * W)) < q for rng in self._noise_rngs])  # type: ignore[union-attr]
-            explored = np.broadcast_to(explored, (B, N, H * W)) ^ flips
+            explored = np.broadcast_to(self.explored, (B, N, H * W)) ^ flips
+            if out is None:
+                out = np.empty((B, N, NUM_CHANNELS, H, W), dtype=dtype)
+            return self._build(out, slice(None), explored)
+        kind = np.dtype(dtype if out is None else out.dtype)
+        if self._obs is None or self._obs.dtype != kind:
+            self._obs = np.empty((B, N, NUM_CHANNELS, H, W), dtype=kind)
+            self._obs_stale[:] = True
+        obs = self._obs
+        stale = np.flatnonzero(self._obs_stale)
+        if len(stale) == B:
+            self._build(obs, slice(None), self.explored)
+        elif len(stale):
+            obs[stale] = self._build(np.empty_like(obs[: len(stale)]), stale, self.explored[stale])
+        fixed = kind == np.uint8
+        kernels.observe_update(
+            obs.reshape(B, N, NUM_CHANNELS, H * W), self._obs_stale, self.explored, self.known,
+            self.lfusion, self.pos, self.phase, self.present, self.base_flat, OBS_FIXED_POINT if fixed else 1, OBS_FIXED_POINT / VISIT_NORM if fixed else
+            1 / VISIT_NORM, PHASE_FIXED if fixed else PHASE_VALUES, W, self._prev_pos,
+            self._prev_present, self._dirty_mark, self._dirty_cells, self._dirty_count,
+        )  # fmt: skip
+        self._obs_stale[:] = False
         if out is None:
-            out = np.empty((B, N, NUM_CHANNELS, H, W), dtype=dtype)
-        # the world's state is already in the builder's own flat layout
+            return obs.copy()
+        np.copyto(out, obs)
+        return out
+
+    def _build(
+        self, out: npt.NDArray[Any], envs: Any, explored: npt.NDArray[np.bool_]
+    ) -> npt.NDArray[Any]:
+        """The builder on environments ``envs`` (an index or a slice), in the world's own flat
+        layout; ``explored`` is theirs, as observed."""
+        present = self.present[envs]
         return fill_observations(
             out,
-            self.known,
+            self.known[envs],
             explored,
-            self.lfusion,
-            self.pos,
-            self.phase,
-            self.base_flat,
-            None if self.present.all() else self.present,
+            self.lfusion[envs],
+            self.pos[envs],
+            self.phase[envs],
+            self.base_flat[envs],
+            None if present.all() else present,
         )
 
     def state(self) -> npt.NDArray[np.float32]:
@@ -464,7 +516,7 @@ class World:
             res.applied_actions, res.terminated, res.truncated, self.pos_rc, res.coverage,
             self.free_count, self.W, self.returns, self.obstacles.reshape(B, -1), self.known,
             self.reach, self.sensing, opts.sense_radius, self.lost_at, self.alive, self.present,
-            opts.loss_lease,
+            opts.loss_lease, self._dirty_mark, self._dirty_cells, self._dirty_count,
         )  # fmt: skip
         if not ok:
             raise ValueError(f"actions must be in 0..{NUM_ACTIONS - 1}, got {act.tolist()}")
@@ -487,26 +539,29 @@ class World:
             return self._no_comm, self._no_comm
         if (comm.loss > 0.0 or comm.effective_snapshot_loss > 0.0) and rngs is None:
             raise ValueError("message loss needs the per-environment generators")
-        lost = self._no_comm
-        if comm.loss > 0.0:
-            # each env's generator fills its own rows in place (the same numbers as
-            # rng.random((N, N))), then one comparison for the batch: a third of the cost
-            for row, rng in zip(self._loss_draws, rngs, strict=True):  # type: ignore[arg-type]
-                rng.random(out=row)
-            lost = np.less(self._loss_draws, comm.loss, out=self._lost)
-        keep = self._no_comm
+        p = comm.effective_snapshot_loss
+        if comm.loss > 0.0 or (p > 0.0 and comm.snapshot_every > 0):
+            # every env's draws in one compiled call, from its own generator's stream
+            kernels.comm_draws(
+                self._typed_generators(rngs),  # type: ignore[arg-type]
+                comm.loss, comm.snapshot_every, p, self.t, self._offdiag, self._lost, self._keep,
+            )  # fmt: skip
+            return (self._lost if comm.loss > 0.0 else self._no_comm), self._keep
+        keep = self._no_comm  # nothing to draw: every snapshot of a snapshot step arrives
         if comm.snapshot_every > 0:
             snap = ((self.t + 1) % comm.snapshot_every) == 0
             if snap.any():
                 keep = np.broadcast_to(self._offdiag, (B, N, N)) & snap[:, None, None]
-                p = comm.effective_snapshot_loss
-                if p > 0.0:
-                    draws = [
-                        rng.random((N, N)) < p if s else np.zeros((N, N), dtype=bool)
-                        for rng, s in zip(rngs, snap, strict=True)  # type: ignore[arg-type]
-                    ]
-                    keep = keep & ~np.stack(draws)
-        return lost, np.ascontiguousarray(keep)
+        return self._no_comm, np.ascontiguousarray(keep)
+
+    def _typed_generators(self, rngs: list[np.random.Generator]) -> Any:
+        """``rngs`` as a numba typed list (built again only when a generator changes)."""
+        if len(rngs) != self.B:
+            raise ValueError(f"{len(rngs)} generators for {self.B} environments")
+        if len(self._gen_src) != self.B or not all(map(operator.is_, rngs, self._gen_src)):
+            self._gens = numba.typed.List(rngs)
+            self._gen_src = list(rngs)
+        return self._gens
 
 
 def _gt_lfusion(world: World) -> npt.NDArray[np.int32]:

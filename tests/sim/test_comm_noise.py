@@ -117,3 +117,30 @@ def test_observation_noise_flips_the_observed_map_only(make_scenario):
     np.testing.assert_array_equal(clean.state(), noisy.state())
     again = sim.make_env(scn, obs_noise=0.3)
     np.testing.assert_array_equal(again.reset(seed=1)[0]["uav_0"], on["uav_0"])
+
+
+def test_the_loss_draws_are_each_envs_own_stream_in_order():
+    """Delta-loss draws, then on a snapshot step the snapshot-loss draws, N x N each from the
+    env's own generator: the numbers ``rng.random((N, N))`` gives, so a seed replays the same
+    losses whichever code draws them."""
+    n, b, every = 3, 4, 5
+    world = sim.World(
+        b, n, (6, 6), sim.SimOptions(comm=sim.CommConfig("per-agent", 0.3, 1, every, 0.6))
+    )
+    rngs = [np.random.default_rng(s) for s in range(b)]
+    twins = [np.random.default_rng(s) for s in range(b)]
+    world.t[:] = [0, 3, 4, 9]  # envs 2 and 3 are one step before a snapshot
+    for _ in range(3):
+        lost, keep = world._comm_draws(rngs)
+        for i, twin in enumerate(twins):
+            np.testing.assert_array_equal(lost[i], twin.random((n, n)) < 0.3)
+            if (world.t[i] + 1) % every == 0:
+                kept = ~(twin.random((n, n)) < 0.6) & ~np.eye(n, dtype=bool)
+                np.testing.assert_array_equal(keep[i], kept)
+            else:
+                assert not keep[i].any()
+        world.t += 1
+    # a generator swapped in is used from then on
+    rngs[1], twins[1] = np.random.default_rng(99), np.random.default_rng(99)
+    lost, _ = world._comm_draws(rngs)
+    np.testing.assert_array_equal(lost[1], twins[1].random((n, n)) < 0.3)

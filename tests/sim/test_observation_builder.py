@@ -196,3 +196,47 @@ def test_fill_observations_refuses_buffers_and_maps_that_do_not_fit():
         fill_observations(
             out.astype(np.float64), obstacles, one, one.astype(np.int32), cells, phases, base
         )
+
+
+TERRAIN = {"hidden_obstacles": 1.0, "sense_radius": 1, "lose_uavs": 1, "loss_lease": 3}
+LOSSY = {"comm": "per-agent", "comm_loss": 0.3, "comm_delay": 2, "snapshot_every": 7}
+
+
+@pytest.mark.parametrize(
+    "options, dtype",
+    [
+        ({}, "uint8"),
+        (TERRAIN, "float32"),
+        ({**TERRAIN, "sense_radius": 2}, "uint8"),
+        (LOSSY, "float32"),
+        ({**TERRAIN, **LOSSY}, "uint8"),
+        ({**TERRAIN, **LOSSY, "snapshot_loss": 0.0, "comm_delay": 0}, "float32"),
+    ],
+    ids=["shared", "terrain", "radius-2", "lossy", "all", "all-no-delay"],
+)
+def test_the_worlds_kept_observations_are_the_builders_step_by_step(options, dtype):
+    """The world keeps its observations and redoes only what each step changed: after every
+    step (automatic resets, losses, sensing, deltas and snapshots included) they are what the
+    builder makes of the world's state from scratch."""
+    import sim
+
+    venv = sim.make_vector_env("random:9x11:0.2:3:steps=60", num_envs=6, obs_dtype=dtype, **options)
+    obs = venv.reset(seed=3)
+    world, kind = venv.world, np.dtype(dtype)
+    rng = np.random.default_rng(1)
+    lapsed = 0
+    for step in range(150):  # past the 60-step budget twice
+        present = world.present
+        full = fill_observations(
+            np.empty_like(obs), world.known, world.explored, world.lfusion, world.pos,
+            world.phase, world.base_flat, None if present.all() else present,
+        )  # fmt: skip
+        np.testing.assert_array_equal(obs, full, err_msg=f"step {step}")
+        lapsed += int((~present).sum())
+        # mostly moves, so that UAVs meet and cells change every step
+        obs = venv.step(rng.integers(0, 5, (6, 3))).obs
+        if step == 70:  # a buffer of the other dtype: the world starts over in full
+            other = np.float32 if kind == np.uint8 else np.uint8
+            world.observe(dtype=other)
+    if options.get("lose_uavs"):
+        assert lapsed > 0  # lost UAVs did vanish from their teammates' view

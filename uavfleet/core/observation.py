@@ -93,7 +93,8 @@ OBS_FIXED_POINT = 12
 #: in the teammates channel must fit a byte.
 UINT8_MAX_AGENTS = 255 // OBS_FIXED_POINT
 OBS_DTYPES = (np.dtype(np.float32), np.dtype(np.uint8))
-_PHASE_FIXED = np.rint(PHASE_VALUES * OBS_FIXED_POINT).astype(np.uint8)
+#: :data:`PHASE_VALUES` in the ``uint8`` encoding.
+PHASE_FIXED = np.rint(PHASE_VALUES * OBS_FIXED_POINT).astype(np.uint8)
 #: Up to this many cells in a batch, the teammates channel comes from one count over all cells.
 _COUNT_ALL_MAX = 16_384
 
@@ -230,7 +231,7 @@ def fill_observations(
     values[at] = one
     at += hw
     values[at if present is None else at[present]] -= one
-    phase_values = _PHASE_FIXED if fixed else PHASE_VALUES
+    phase_values = PHASE_FIXED if fixed else PHASE_VALUES
     values[state_at + base_cells.reshape(e, 1)] = phase_values[phases]
     return out
 
