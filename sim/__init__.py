@@ -91,7 +91,8 @@ def make_vector_env(
     """B environments stepped at once with automatic reset (same options as :func:`make_env`).
 
     A list of ``num_envs`` scenarios pins scenario i to env i. ``reuse_obs_buffer=True`` returns
-    the same observation array every step (faster; copy it if you keep it past the next step).
+    the same observation array every step, read-only (the world's own: no copy; copy it if you
+    keep it past the next step).
     ``obs_dtype="uint8"`` returns the lossless fixed-point encoding of the same observations
     (``value * uavfleet.core.OBS_FIXED_POINT``, a quarter of the bytes; divide by 12 to read).
     """

@@ -15,6 +15,9 @@ from uavfleet.core.observation import VISIT_NORM
 EXPLORING, RETURNING, DONE = 0, 1, 2
 VISIT_MAX = 65535
 VISIT_CAP = int(VISIT_NORM)  # visits at which the visitation channel reads 1
+# What changed at a noted cell (bits of World._dirty_mark): its explored or known-obstacle bit
+# (channels 0 and 3, the frontier around it), its visit count (channel 5).
+OBS_MAP, OBS_VISITS = 1, 2
 
 # Indices into the reward weight vector (World builds it from RewardConfig in this order).
 W_NEW, W_FRONTIER, W_REVISIT, W_ILLEGAL, W_LAZY, W_COMPLETION, W_HOME, W_LAMBDA = range(8)
@@ -235,12 +238,26 @@ def sense_into(b, m, c, truth, radius, known, reach, explored, left, base, w, qu
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _touch(b, m, c, mark, cells, count):  # type: ignore[no-untyped-def]
-    """Note that cell ``c`` of copy ``m`` changed (once until the observation catches up)."""
-    if not mark[b, m, c]:
-        mark[b, m, c] = True
+def _touch(b, m, c, kind, mark, cells, count):  # type: ignore[no-untyped-def]
+    """Note that cell ``c`` of copy ``m`` changed (``kind``: what of it, OBS_MAP and/or
+    OBS_VISITS), listed once until the observations catch up."""
+    if mark[b, m, c] == 0:
         cells[b, m, count[b, m]] = c
         count[b, m] += 1
+    mark[b, m, c] |= kind
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _touch_visit(b, m, c, was_explored, l_prev, explored, lfusion, mark, cells, count):  # type: ignore[no-untyped-def]
+    """Note what a visit or a delta changed at cell ``c`` of copy ``m`` that an observation
+    shows: its explored bit, or its visit count below the visitation channel's cap."""
+    kind = 0
+    if explored[b, m, c] != was_explored:
+        kind |= OBS_MAP
+    if min(l_prev, VISIT_CAP) != min(lfusion[b, m, c], VISIT_CAP):
+        kind |= OBS_VISITS
+    if kind:
+        _touch(b, m, c, kind, mark, cells, count)
 
 
 @njit(cache=True, nogil=True)
@@ -254,7 +271,7 @@ def _touch_sensed(b, m, c, truth, radius, known, w, mark, cells, count):  # type
         for cc in range(max(0, c0 - radius), min(w, c0 + radius + 1)):
             x = rr * w + cc
             if truth[b, x] and not known[b, m, x]:
-                _touch(b, m, x, mark, cells, count)
+                _touch(b, m, x, OBS_MAP, mark, cells, count)
 
 
 @njit(cache=True, nogil=True)
@@ -279,17 +296,25 @@ def merge_snapshot(  # type: ignore[no-untyped-def]
     """Merge a sender's whole map (``src_explored [HW]``, ``src_visits [N, HW]``, ``src_known
     [HW]``) into copy ``d`` of env ``b``: :meth:`uavfleet.core.fusion.FusionMap.merge` (OR /
     element-wise max / OR), keeping ``lfusion``, ``left`` and the reachable set in step. Tested
-    against it (tests/sim/test_kernel_merge.py). Returns the next free BFS stamp."""
-    for c in range(src_explored.shape[0]):
-        if src_explored[c] and not explored[b, d, c]:
-            explored[b, d, c] = True
-            left[b, d] -= 1
-        for k in range(src_visits.shape[0]):
+    against it (tests/sim/test_kernel_merge.py). Returns the next free BFS stamp.
+
+    One layer at a time, in branch-free loops the compiler vectorizes; the obstacles last, so
+    a reachable set cut by one sees the whole merged explored layer (an explored cell was flown,
+    so it stays reachable: no order of the layers counts a cell out twice)."""
+    hw = src_explored.shape[0]
+    newly = 0
+    for c in range(hw):
+        newly += src_explored[c] and not explored[b, d, c]
+        explored[b, d, c] |= src_explored[c]
+    left[b, d] -= newly
+    for k in range(src_visits.shape[0]):
+        for c in range(hw):
             v = np.int64(src_visits[k, c])
             cur = np.int64(visits[b, d, k, c])
-            if cur < v:
-                lfusion[b, d, c] += v - cur
-                visits[b, d, k, c] = v
+            gain = max(v - cur, 0)
+            lfusion[b, d, c] += gain
+            visits[b, d, k, c] = cur + gain
+    for c in range(hw):
         if src_known[c] and not known[b, d, c]:
             stamp = learn_obstacle(
                 b, d, c, known, reach, explored, left, base, w, queue, seen, stamp
@@ -348,9 +373,11 @@ def step(  # type: ignore[no-untyped-def]
     alive,  # bool [B, N] (updated)
     present,  # bool [B, N] shown to teammates: alive, or lost less than a lease ago (updated)
     lease,  # steps between a loss and its teammates learning of it
-    dirty_mark,  # bool [B, M, HW] cells of each copy changed since the last observation
+    dirty_mark,  # uint8 [B, M, HW] what changed at each cell since the last observation
     dirty_cells,  # int32 [B, M, HW] those cells, in the first dirty_count[b, m] entries
     dirty_count,  # int64 [B, M]
+    sensed,  # bool [B, M, HW] cells each copy sensed around this episode: sensing them again
+    # learns nothing (known only grows), so it is skipped (updated)
 ):
     """One step of every environment; False (and nothing changed) if an action is not 0..4."""
     n_envs, n_agents = pos.shape
@@ -445,7 +472,8 @@ def step(  # type: ignore[no-untyped-def]
             pos_rc[b, i, 1] = c % width
             m = holder[i]
             l_prev = lfusion[b, m, c]
-            if not explored[b, m, c]:
+            was_explored = explored[b, m, c]
+            if not was_explored:
                 explored[b, m, c] = True
                 left[b, m] -= 1
                 new_out[b, i] = True
@@ -456,7 +484,10 @@ def step(  # type: ignore[no-untyped-def]
             if visits[b, m, i, c] < VISIT_MAX:
                 visits[b, m, i, c] += 1
                 lfusion[b, m, c] += 1
-            _touch(b, m, c, dirty_mark, dirty_cells, dirty_count)
+            _touch_visit(
+                b, m, c, was_explored, l_prev, explored, lfusion, dirty_mark, dirty_cells,
+                dirty_count,
+            )  # fmt: skip
             if per_agent:
                 if not gt_explored[b, c]:
                     gt_explored[b, c] = True
@@ -466,7 +497,8 @@ def step(  # type: ignore[no-untyped-def]
                 owner[b, c] = i
                 gt_left[b] -= 1
             visited_by[b, c] |= np.int64(1) << i
-            if sensing[b]:
+            if sensing[b] and not sensed[b, m, c]:
+                sensed[b, m, c] = True
                 _touch_sensed(b, m, c, truth, radius, known, width, dirty_mark, dirty_cells,
                               dirty_count)  # fmt: skip
                 stamp = sense_into(
@@ -495,10 +527,16 @@ def step(  # type: ignore[no-untyped-def]
                         queue_count[b, slot, s, d] = cnt
                         c, cnt = due, due_cnt
                     if c >= 0 and alive[b, d]:
+                        was_explored = explored[b, d, c]
+                        l_prev = lfusion[b, d, c]
                         deliver(b, d, s, c, cnt, explored, visits, lfusion, left)
-                        _touch(b, d, c, dirty_mark, dirty_cells, dirty_count)
+                        _touch_visit(
+                            b, d, c, was_explored, l_prev, explored, lfusion, dirty_mark,
+                            dirty_cells, dirty_count,
+                        )  # fmt: skip
                         # the delta carries what its sender sensed on entering c
-                        if sensing[b]:
+                        if sensing[b] and not sensed[b, d, c]:
+                            sensed[b, d, c] = True
                             _touch_sensed(b, d, c, truth, radius, known, width, dirty_mark,
                                           dirty_cells, dirty_count)  # fmt: skip
                             stamp = sense_into(
@@ -527,12 +565,12 @@ def step(  # type: ignore[no-untyped-def]
                         merged = True
                     if merged:  # note the cells the snapshots changed
                         for c in range(hw):
-                            if (
-                                explored[b, d, c] != explored0[d, c]
-                                or known[b, d, c] != known0[d, c]
-                                or lfusion[b, d, c] != lfusion0[d, c]
-                            ):
-                                _touch(b, d, c, dirty_mark, dirty_cells, dirty_count)
+                            if known[b, d, c] != known0[d, c]:
+                                _touch(b, d, c, OBS_MAP, dirty_mark, dirty_cells, dirty_count)
+                            _touch_visit(
+                                b, d, c, explored0[d, c], lfusion0[d, c], explored, lfusion,
+                                dirty_mark, dirty_cells, dirty_count,
+                            )  # fmt: skip
         # 6. rewards, completion, phases, end of episode
         for i in range(n_agents):
             if illegal_out[b, i] and by_policy[i]:
@@ -633,23 +671,21 @@ def comm_draws(gens, loss, snapshot_every, snapshot_loss, t, offdiag, lost, keep
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _open(b, m, x, explored, known):  # type: ignore[no-untyped-def]
-    """An unexplored cell copy ``m`` does not know as an obstacle (what a frontier borders)."""
-    return not explored[b, m, x] and not known[b, m, x]
-
-
-@njit(cache=True, nogil=True)
-def _frontier(b, m, x, explored, known, w, hw):  # type: ignore[no-untyped-def]
-    """Cell ``x`` of copy ``m`` is explored, not an obstacle, and has an open 4-neighbour."""
-    if not explored[b, m, x] or known[b, m, x]:
-        return False
-    c0 = x % w
-    return (
-        (x >= w and _open(b, m, x - w, explored, known))
-        or (x + w < hw and _open(b, m, x + w, explored, known))
-        or (c0 > 0 and _open(b, m, x - 1, explored, known))
-        or (c0 < w - 1 and _open(b, m, x + 1, explored, known))
-    )
+def _obs_frontier(obs, b, first, last, x, ex, kn, w, hw, one):  # type: ignore[no-untyped-def]
+    """Channel 4 of cell ``x`` in observations ``first..last - 1`` of env b, from one copy's
+    explored (``ex``) and known-obstacle (``kn``) layers: explored, not an obstacle, next to an
+    unexplored cell not known as an obstacle."""
+    f = False
+    if ex[x] and not kn[x]:
+        c0 = x % w
+        f = (
+            (x >= w and not ex[x - w] and not kn[x - w])
+            or (x + w < hw and not ex[x + w] and not kn[x + w])
+            or (c0 > 0 and not ex[x - 1] and not kn[x - 1])
+            or (c0 < w - 1 and not ex[x + 1] and not kn[x + 1])
+        )
+    for i in range(first, last):
+        obs[b, i, 4, x] = one if f else 0
 
 
 @njit(cache=True, nogil=True)
@@ -684,23 +720,33 @@ def observe_update(  # type: ignore[no-untyped-def]
     for b in range(n_envs):
         for m in range(n_copies):
             first, last = (m, m + 1) if n_copies > 1 else (0, n_agents)
+            ex, kn = explored[b, m], known[b, m]
             for k in range(dirty_count[b, m]):
                 x = np.int64(dirty_cells[b, m, k])
-                dirty_mark[b, m, x] = False
+                kind = dirty_mark[b, m, x]
+                dirty_mark[b, m, x] = 0
                 if rebuilt[b]:
                     continue
-                lf = min(lfusion[b, m, x], VISIT_CAP)
-                for i in range(first, last):
-                    obs[b, i, 0, x] = one if known[b, m, x] else 0
-                    obs[b, i, 3, x] = one if explored[b, m, x] else 0
-                    obs[b, i, 5, x] = lf * visit_unit
-                c0 = x % w
-                for y in (x - w, x + w, x - 1, x + 1, x):
-                    if y < 0 or y >= hw or (y == x - 1 and c0 == 0) or (y == x + 1 and c0 == w - 1):
-                        continue
-                    f = one if _frontier(b, m, y, explored, known, w, hw) else 0
+                if kind & OBS_VISITS:
+                    lf = min(lfusion[b, m, x], VISIT_CAP)
                     for i in range(first, last):
-                        obs[b, i, 4, y] = f
+                        obs[b, i, 5, x] = lf * visit_unit
+                if not kind & OBS_MAP:
+                    continue
+                for i in range(first, last):
+                    obs[b, i, 0, x] = one if kn[x] else 0
+                    obs[b, i, 3, x] = one if ex[x] else 0
+                # the frontier of x and of its 4-neighbours
+                c0 = x % w
+                _obs_frontier(obs, b, first, last, x, ex, kn, w, hw, one)
+                if x >= w:
+                    _obs_frontier(obs, b, first, last, x - w, ex, kn, w, hw, one)
+                if x + w < hw:
+                    _obs_frontier(obs, b, first, last, x + w, ex, kn, w, hw, one)
+                if c0 > 0:
+                    _obs_frontier(obs, b, first, last, x - 1, ex, kn, w, hw, one)
+                if c0 < w - 1:
+                    _obs_frontier(obs, b, first, last, x + 1, ex, kn, w, hw, one)
             dirty_count[b, m] = 0
         if not rebuilt[b]:
             for i in range(n_agents):

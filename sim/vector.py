@@ -79,7 +79,7 @@ class VectorEnv:
         self._rngs: list[np.random.Generator] = seed_generators(None, self.num_envs)
         self._episode = np.zeros(self.num_envs, dtype=np.int64)
         self.scenarios: list[Scenario | None] = [None] * self.num_envs
-        # A reused buffer saves allocation and page faults but is overwritten by the next step.
+        # The world's own (read-only) buffer saves a copy, but the next step overwrites it.
         self._reuse = reuse_obs_buffer
         self._obs_buf: npt.NDArray[Any] | None = None
         self._started = False
@@ -127,6 +127,7 @@ class VectorEnv:
 
     def close(self) -> None:
         self._obs_buf = None
+        self.world.forget_observations()
 
     # ------------------------------------------------------------------ internals
 
@@ -138,7 +139,9 @@ class VectorEnv:
     def _observe(self) -> npt.NDArray[Any]:
         if not self._reuse:
             return self.world.observe(dtype=self.obs_dtype)
-        if self._obs_buf is None:
+        if self.options.obs_noise == 0.0:
+            return self.world.kept_observations(self.obs_dtype)
+        if self._obs_buf is None:  # noise is drawn afresh each step: into a buffer of our own
             self._obs_buf = np.empty(
                 (self.num_envs, self.num_agents, *self.obs_shape), dtype=self.obs_dtype
             )

@@ -234,9 +234,10 @@ class World:
         self._obs_stale = np.ones(B, dtype=bool)
         self._prev_pos = np.zeros((B, N), dtype=np.int64)
         self._prev_present = np.ones((B, N), dtype=bool)
-        self._dirty_mark = np.zeros((B, M, HW), dtype=bool)
+        self._dirty_mark = np.zeros((B, M, HW), dtype=np.uint8)
         self._dirty_cells = np.zeros((B, M, HW), dtype=np.int32)
         self._dirty_count = np.zeros((B, M), dtype=np.int64)
+        self._sensed = np.zeros((B, M, HW), dtype=bool)  # the window around it is known
         self._outcome = StepOutcome(
             rewards=np.zeros((B, N), dtype=np.float32),
             terminated=np.zeros(B, dtype=bool),
@@ -326,6 +327,7 @@ class World:
         self._queue_cell[b] = -1
         self._queue_count[b] = 0
         self._obs_stale[b] = True
+        self._sensed[b] = False
         opts = self.options
         if (opts.obs_noise > 0.0 or opts.hidden_obstacles > 0.0 or opts.lose_uavs) and rng is None:
             raise ValueError("observation noise, hidden obstacles and losses need a generator")
@@ -392,14 +394,28 @@ class World:
         """Every agent's observation ``[B, N, 7, H, W]`` through the one builder (``float32``,
         or its ``uint8`` fixed-point encoding; ``out``'s dtype wins when given)."""
         B, N, H, W = self.B, self.N, self.H, self.W
-        q = self.options.obs_noise
-        if q > 0.0:  # fresh noise every call: nothing to keep
-            flips = np.stack([rng.random((N, H * W)) < q for rng in self._noise_rngs])  # type: ignore[union-attr]
+        if self.options.obs_noise > 0.0:  # fresh noise every call: nothing to keep
+            flips = np.stack(
+                [rng.random((N, H * W)) < self.options.obs_noise for rng in self._noise_rngs]  # type: ignore[union-attr]
+            )
             explored = np.broadcast_to(self.explored, (B, N, H * W)) ^ flips
             if out is None:
                 out = np.empty((B, N, NUM_CHANNELS, H, W), dtype=dtype)
             return self._build(out, slice(None), explored)
-        kind = np.dtype(dtype if out is None else out.dtype)
+        kept = self.kept_observations(dtype if out is None else out.dtype)
+        if out is None:
+            return kept.copy()
+        np.copyto(out, kept)
+        return out
+
+    def kept_observations(self, dtype: npt.DTypeLike = np.float32) -> npt.NDArray[Any]:
+        """What :meth:`observe` returns, without the copy: the world's own buffer, brought up to
+        date and handed out read-only (the next call overwrites it). Not with observation
+        noise, which is drawn afresh for every call."""
+        B, N, H, W = self.B, self.N, self.H, self.W
+        if self.options.obs_noise > 0.0:
+            raise ValueError("observations with noise are drawn afresh: use observe()")
+        kind = np.dtype(dtype)
         if self._obs is None or self._obs.dtype != kind:
             self._obs = np.empty((B, N, NUM_CHANNELS, H, W), dtype=kind)
             self._obs_stale[:] = True
@@ -409,18 +425,24 @@ class World:
             self._build(obs, slice(None), self.explored)
         elif len(stale):
             obs[stale] = self._build(np.empty_like(obs[: len(stale)]), stale, self.explored[stale])
-        fixed = kind == np.uint8
+        if kind == np.uint8:  # one, one visit, the phases: in the fixed-point encoding
+            scale = (OBS_FIXED_POINT, OBS_FIXED_POINT / VISIT_NORM, PHASE_FIXED)
+        else:
+            scale = (1, 1 / VISIT_NORM, PHASE_VALUES)
         kernels.observe_update(
             obs.reshape(B, N, NUM_CHANNELS, H * W), self._obs_stale, self.explored, self.known,
-            self.lfusion, self.pos, self.phase, self.present, self.base_flat, OBS_FIXED_POINT if fixed else 1, OBS_FIXED_POINT / VISIT_NORM if fixed else
-            1 / VISIT_NORM, PHASE_FIXED if fixed else PHASE_VALUES, W, self._prev_pos,
-            self._prev_present, self._dirty_mark, self._dirty_cells, self._dirty_count,
+            self.lfusion, self.pos, self.phase, self.present, self.base_flat, *scale, W,
+            self._prev_pos, self._prev_present, self._dirty_mark, self._dirty_cells,
+            self._dirty_count,
         )  # fmt: skip
         self._obs_stale[:] = False
-        if out is None:
-            return obs.copy()
-        np.copyto(out, obs)
-        return out
+        view = obs.view()
+        view.flags.writeable = False
+        return view
+
+    def forget_observations(self) -> None:
+        """Free the kept observations (the next call builds them in full)."""
+        self._obs = None
 
     def _build(
         self, out: npt.NDArray[Any], envs: Any, explored: npt.NDArray[np.bool_]
@@ -517,6 +539,7 @@ class World:
             self.free_count, self.W, self.returns, self.obstacles.reshape(B, -1), self.known,
             self.reach, self.sensing, opts.sense_radius, self.lost_at, self.alive, self.present,
             opts.loss_lease, self._dirty_mark, self._dirty_cells, self._dirty_count,
+            self._sensed,
         )  # fmt: skip
         if not ok:
             raise ValueError(f"actions must be in 0..{NUM_ACTIONS - 1}, got {act.tolist()}")
