@@ -564,13 +564,13 @@ def step(  # type: ignore[no-untyped-def]
                         )  # fmt: skip
                         merged = True
                     if merged:  # note the cells the snapshots changed
+                        ed, kd, lf = explored[b, d], known[b, d], lfusion[b, d]
+                        e0, k0, l0 = explored0[d], known0[d], lfusion0[d]
                         for c in range(hw):
-                            if known[b, d, c] != known0[d, c]:
+                            if ed[c] != e0[c] or kd[c] != k0[c]:
                                 _touch(b, d, c, OBS_MAP, dirty_mark, dirty_cells, dirty_count)
-                            _touch_visit(
-                                b, d, c, explored0[d, c], lfusion0[d, c], explored, lfusion,
-                                dirty_mark, dirty_cells, dirty_count,
-                            )  # fmt: skip
+                            if lf[c] != l0[c] and l0[c] < VISIT_CAP:
+                                _touch(b, d, c, OBS_VISITS, dirty_mark, dirty_cells, dirty_count)
         # 6. rewards, completion, phases, end of episode
         for i in range(n_agents):
             if illegal_out[b, i] and by_policy[i]:
