@@ -10,7 +10,11 @@ the plain batch; every obstacle hidden and sensed at radius 1 with one UAV lost 
 (the ``robust-20x20`` conditions), each twice to show the noise of a shared machine.
 
 "uint8" rows use ``obs_dtype="uint8"``: the same observations in the builder's lossless
-fixed-point encoding (value * 12), a quarter of the bytes.
+fixed-point encoding (value * 12), a quarter of the bytes. "(reused)" rows hand out the world's
+own kept observations (read-only, no copy); the others a fresh copy each step.
+
+"env-steps/s" counts environment steps: one batched step of B environments counts B (and an
+agent step is one UAV's step, N per environment step).
 
 Actions are uniform random over the 5 actions (the same for both envs), so episodes run to the
 500-step budget and the automatic reset (a fresh random map) is part of the measurement.
@@ -29,6 +33,7 @@ from collections.abc import Callable
 import numpy as np
 
 import sim
+from uavfleet.core.observation import fill_observations
 
 
 def bench_parallel(spec: str, seconds: float, seed: int) -> tuple[float, float, int]:
@@ -91,8 +96,10 @@ def bench_vector(
 
 
 def bench_parts(spec: str, num_envs: int, seconds: float, seed: int) -> list[tuple[str, float]]:
-    """Where a batched step goes: the rules kernel alone, the observation builder alone, and a
-    scenario draw plus load (one environment's automatic reset), in microseconds."""
+    """Where a batched step goes: the rules kernel alone, the kernel plus bringing the kept
+    uint8 observations up to date (what a step's observation costs), a full build of every
+    observation by the builder (what the world does for an env just reset, here for all of them),
+    and a scenario draw plus load (one environment's automatic reset), in microseconds."""
     venv = sim.make_vector_env(spec, num_envs=num_envs)
     venv.reset(seed=seed)
     world = venv.world
@@ -107,12 +114,27 @@ def bench_parts(spec: str, num_envs: int, seconds: float, seed: int) -> list[tup
         return (time.process_time() - start) / calls * 1e6
 
     rngs = venv._rngs
+    fresh = np.empty((num_envs, venv.num_agents, *venv.obs_shape), dtype=np.uint8)
+
+    def full_build(_: int) -> object:
+        present = world.present
+        return fill_observations(
+            fresh, world.known, world.explored, world.lfusion, world.pos, world.phase,
+            world.base_flat, None if present.all() else present,
+        )  # fmt: skip
+
+    def step_and_update(i: int) -> object:
+        world.step(actions[i % 64], rngs)
+        return world.kept_observations(np.uint8)
+
     # the first 300 steps of fresh episodes (later, budget-forced returns make steps cheaper)
     kernel = per_call(lambda i: world.step(actions[i % 64], rngs), most=300)
+    venv.reset(seed=seed)
+    both = per_call(step_and_update, most=300)
     return [
         (f"rules kernel, B={num_envs}", kernel),
-        (f"observations, B={num_envs}", per_call(lambda i: world.observe())),
-        (f"uint8 observations, B={num_envs}", per_call(lambda i: world.observe(dtype=np.uint8))),
+        (f"kernel + uint8 obs update, B={num_envs}", both),
+        (f"full uint8 build, B={num_envs}", per_call(full_build)),
         ("one reset (draw + load)", per_call(lambda i: venv._load(i % num_envs))),
     ]
 
@@ -153,7 +175,7 @@ def main() -> None:
                 row(label, *rate)
     print("breakdown (CPU time per call):")
     for label, us in bench_parts(args.spec, 256, args.seconds, args.seed):
-        print(f"  {label:<30}{us:>10,.0f} us", flush=True)
+        print(f"  {label:<40}{us:>10,.0f} us", flush=True)
 
 
 if __name__ == "__main__":
