@@ -220,9 +220,13 @@ def learn_obstacle(b, m, x, known, reach, explored, left, base, w, queue, seen, 
 
 
 @njit(cache=True, nogil=True)
-def sense_into(b, m, c, truth, radius, known, reach, explored, left, base, w, queue, seen, stamp):  # type: ignore[no-untyped-def]
+def sense_into(  # type: ignore[no-untyped-def]
+    b, m, c, truth, radius, known, reach, explored, left, base, w, queue, seen, stamp,
+    mark=None, cells=None, count=None,
+):  # fmt: skip
     """Copy ``m`` learns the obstacles of ``truth`` within Chebyshev ``radius`` of cell ``c``
-    (:func:`uavfleet.core.sensing.sense`, compiled). Returns the next free BFS stamp."""
+    (:func:`uavfleet.core.sensing.sense`, compiled); with ``mark, cells, count`` (the world's
+    change notes) it notes each cell it learns. Returns the next free BFS stamp."""
     hw = truth.shape[1]
     h = hw // w
     r0 = c // w
@@ -231,6 +235,8 @@ def sense_into(b, m, c, truth, radius, known, reach, explored, left, base, w, qu
         for cc in range(max(0, c0 - radius), min(w, c0 + radius + 1)):
             x = rr * w + cc
             if truth[b, x] and not known[b, m, x]:
+                if mark is not None:
+                    _touch(b, m, x, OBS_MAP, mark, cells, count)
                 stamp = learn_obstacle(
                     b, m, x, known, reach, explored, left, base, w, queue, seen, stamp
                 )
@@ -258,20 +264,6 @@ def _touch_visit(b, m, c, was_explored, l_prev, explored, lfusion, mark, cells, 
         kind |= OBS_VISITS
     if kind:
         _touch(b, m, c, kind, mark, cells, count)
-
-
-@njit(cache=True, nogil=True)
-def _touch_sensed(b, m, c, truth, radius, known, w, mark, cells, count):  # type: ignore[no-untyped-def]
-    """Note the cells :func:`sense_into` is about to learn as obstacles (before it runs)."""
-    hw = truth.shape[1]
-    h = hw // w
-    r0 = c // w
-    c0 = c % w
-    for rr in range(max(0, r0 - radius), min(h, r0 + radius + 1)):
-        for cc in range(max(0, c0 - radius), min(w, c0 + radius + 1)):
-            x = rr * w + cc
-            if truth[b, x] and not known[b, m, x]:
-                _touch(b, m, x, OBS_MAP, mark, cells, count)
 
 
 @njit(cache=True, nogil=True)
@@ -499,11 +491,9 @@ def step(  # type: ignore[no-untyped-def]
             visited_by[b, c] |= np.int64(1) << i
             if sensing[b] and not sensed[b, m, c]:
                 sensed[b, m, c] = True
-                _touch_sensed(b, m, c, truth, radius, known, width, dirty_mark, dirty_cells,
-                              dirty_count)  # fmt: skip
                 stamp = sense_into(
                     b, m, c, truth, radius, known, reach, explored, left, base, width, queue,
-                    seen, stamp,
+                    seen, stamp, dirty_mark, dirty_cells, dirty_count,
                 )  # fmt: skip
         t[b] += 1
         # 5. communication (per-agent copies)
@@ -537,11 +527,9 @@ def step(  # type: ignore[no-untyped-def]
                         # the delta carries what its sender sensed on entering c
                         if sensing[b] and not sensed[b, d, c]:
                             sensed[b, d, c] = True
-                            _touch_sensed(b, d, c, truth, radius, known, width, dirty_mark,
-                                          dirty_cells, dirty_count)  # fmt: skip
                             stamp = sense_into(
                                 b, d, c, truth, radius, known, reach, explored, left, base,
-                                width, queue, seen, stamp,
+                                width, queue, seen, stamp, dirty_mark, dirty_cells, dirty_count,
                             )  # fmt: skip
             any_snap = False
             for s in range(n_agents):
