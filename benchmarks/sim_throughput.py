@@ -29,6 +29,7 @@ import os
 import platform
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -56,8 +57,8 @@ def bench_parallel(spec: str, seconds: float, seed: int) -> tuple[float, float, 
     return steps / wall, steps / cpu, len(agents)
 
 
-TERRAIN = {"hidden_obstacles": 1.0, "sense_radius": 1, "lose_uavs": 1}
-LOSSY_MAPS = {"comm": "per-agent", "comm_loss": 0.1, "comm_delay": 2}
+TERRAIN: dict[str, object] = {"hidden_obstacles": 1.0, "sense_radius": 1, "lose_uavs": 1}
+LOSSY_MAPS: dict[str, object] = {"comm": "per-agent", "comm_loss": 0.1, "comm_delay": 2}
 #: label -> make_vector_env options; the last is the robust-20x20 conditions
 FACTOR_ROWS: dict[str, dict[str, object]] = {
     "": {},
@@ -74,7 +75,7 @@ def bench_vector(
     seed: int,
     reuse: bool,
     obs_dtype: str,
-    **options: object,
+    **options: Any,
 ) -> tuple[float, float, int]:
     venv = sim.make_vector_env(
         spec, num_envs=num_envs, reuse_obs_buffer=reuse, obs_dtype=obs_dtype, **options

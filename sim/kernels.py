@@ -303,7 +303,7 @@ def merge_snapshot(  # type: ignore[no-untyped-def]
         for c in range(hw):
             v = np.int64(src_visits[k, c])
             cur = np.int64(visits[b, d, k, c])
-            gain = max(v - cur, 0)
+            gain = v - cur if v > cur else np.int64(0)
             lfusion[b, d, c] += gain
             visits[b, d, k, c] = cur + gain
     for c in range(hw):

@@ -425,10 +425,12 @@ class World:
             self._build(obs, slice(None), self.explored)
         elif len(stale):
             obs[stale] = self._build(np.empty_like(obs[: len(stale)]), stale, self.explored[stale])
-        if kind == np.uint8:  # one, one visit, the phases: in the fixed-point encoding
-            scale = (OBS_FIXED_POINT, OBS_FIXED_POINT / VISIT_NORM, PHASE_FIXED)
-        else:
-            scale = (1, 1 / VISIT_NORM, PHASE_VALUES)
+        # one, one visit, the phases: in the fixed-point encoding or in float32
+        scale: tuple[int, float, npt.NDArray[Any]] = (
+            (OBS_FIXED_POINT, OBS_FIXED_POINT / VISIT_NORM, PHASE_FIXED)
+            if kind == np.uint8
+            else (1, 1 / VISIT_NORM, PHASE_VALUES)
+        )
         kernels.observe_update(
             obs.reshape(B, N, NUM_CHANNELS, H * W), self._obs_stale, self.explored, self.known,
             self.lfusion, self.pos, self.phase, self.present, self.base_flat, *scale, W,
