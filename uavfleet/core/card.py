@@ -39,6 +39,46 @@ class PolicyError(UavfleetError):
     """A policy that cannot be loaded or does not fit what it would be fed."""
 
 
+@dataclass(frozen=True)
+class AreaLimits:
+    """What a size-agnostic policy accepts, as its own grid with no padding: rows and columns
+    (each ``(min, max)``, inclusive) and fleet sizes (``(min, max)`` UAVs)."""
+
+    rows: tuple[int, int]
+    cols: tuple[int, int]
+    uavs: tuple[int, int]
+
+    def refusal(self, rows: int, cols: int, uavs: int | None = None) -> str | None:
+        """Why an area of ``rows x cols`` flown by ``uavs`` UAVs is out of bounds (None: fits)."""
+        (r0, r1), (c0, c1), (u0, u1) = self.rows, self.cols, self.uavs
+        if not (r0 <= rows <= r1 and c0 <= cols <= c1):
+            return (
+                f"the area's grid {rows}x{cols} is outside the sizes this policy accepts "
+                f"({r0}..{r1} rows, {c0}..{c1} columns)"
+            )
+        if uavs is not None and not u0 <= uavs <= u1:
+            return f"a fleet of {uavs} UAVs is outside the {u0}..{u1} this policy accepts"
+        return None
+
+    def to_dict(self) -> dict[str, list[int]]:
+        return {"rows": list(self.rows), "cols": list(self.cols), "uavs": list(self.uavs)}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> AreaLimits:
+        """Raises ``TypeError``/``ValueError`` on a malformed object (the card reader words it)."""
+        if not isinstance(data, dict) or set(data) != {"rows", "cols", "uavs"}:
+            raise ValueError("'limits' must be an object with rows, cols and uavs")
+        spans = []
+        for key in ("rows", "cols", "uavs"):
+            low, high = (_count(x) for x in data[key])
+            if not 1 <= low <= high:
+                raise ValueError(
+                    f"limits.{key} {data[key]!r} must be [min, max] with 1 <= min <= max"
+                )
+            spans.append((low, high))
+        return cls(*spans)
+
+
 @dataclass
 class PolicyCard:
     """The model card that travels with a policy file (its digest is added by :meth:`write`)."""
@@ -64,12 +104,18 @@ class PolicyCard:
     policy was trained; a stochastic policy can loop forever under argmax)."""
     temperature: float = 1.0
     """Softmax temperature when sampling (below 1: sharper than trained)."""
+    limits: AreaLimits | None = None
+    """A size-agnostic policy: the area sizes and fleet sizes it accepts, fed the area's own
+    grid; None (older cards): a fixed-grid policy, fed areas padded to ``grid_shape``."""
+    validated: list[dict[str, Any]] = field(default_factory=list)
+    """The suites, grid sizes and fleet sizes it was evaluated on (``uavfleet eval --record``)."""
 
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
         out["channels"] = list(self.channels)
         out["grid_shape"] = list(self.grid_shape)
         out["actions"] = list(self.actions)
+        out["limits"] = None if self.limits is None else self.limits.to_dict()
         return out
 
     @classmethod
@@ -96,6 +142,11 @@ class PolicyCard:
             values["temperature"] = float(values.get("temperature", 1.0))
             for name in ("name", "format", "algorithm", "torch_version", "sha256", "command"):
                 values[name] = _text(values[name])
+            if values.get("limits") is not None:
+                values["limits"] = AreaLimits.from_dict(values["limits"])
+            validated = values.get("validated", [])
+            if not isinstance(validated, list) or not all(isinstance(v, dict) for v in validated):
+                raise ValueError("'validated' must be a list of objects")
         except (TypeError, ValueError) as exc:
             raise PolicyError(f"{where}: malformed card field ({exc})") from None
         if not isinstance(values.get("config"), dict):
@@ -228,7 +279,11 @@ def check_card(
         raise PolicyError(
             f"{where}: action table {list(card.actions)} does not match {list(ACTION_NAMES)}"
         )
-    if expect_grid is not None:
+    if expect_grid is not None and card.limits is not None:
+        refusal = card.limits.refusal(*expect_grid)
+        if refusal is not None:
+            raise PolicyError(f"{where}: {refusal}")
+    elif expect_grid is not None:
         rows, cols = card.grid_shape
         if expect_grid[0] > rows or expect_grid[1] > cols:
             raise PolicyError(

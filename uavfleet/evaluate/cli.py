@@ -32,6 +32,7 @@ from uavfleet.evaluate.suites import BUILTIN_SUITES, SUITE_CONDITIONS, resolve_s
 from uavfleet.ray_cluster import add_engine_arguments, engine_session
 
 if TYPE_CHECKING:
+    from uavfleet.core import Scenario
     from uavfleet.evaluate.table import Summary
 
 #: What a run writes into ``--out`` and what ``--force`` allows it to replace.
@@ -212,15 +213,25 @@ def _rounded(value: float | None) -> float | None:
 
 
 def record_in_card(
-    policy_dir: str, suite: str, maps: int, command: str, summaries: Sequence[Summary]
+    policy_dir: str,
+    suite: str,
+    scenarios: Sequence[Scenario],
+    command: str,
+    summaries: Sequence[Summary],
 ) -> None:
+    """The run's figures into the card's ``evaluation.runs``, and the suite's grid and fleet
+    sizes into its ``validated`` list (one entry per size, replacing the suite's earlier ones)."""
     from uavfleet.core.card import read_card, update_card
 
-    evaluation = dict(read_card(policy_dir).evaluation)
+    card = read_card(policy_dir)
+    evaluation = dict(card.evaluation)
     runs = [r for r in evaluation.get("runs", []) if r.get("command") != command]
-    runs.append(card_run(suite, maps, command, summaries))
+    runs.append(card_run(suite, len(scenarios), command, summaries))
     evaluation["runs"] = runs
-    update_card(policy_dir, evaluation=evaluation)
+    sizes = sorted({(*s.shape, s.num_agents) for s in scenarios})
+    validated = [v for v in card.validated if v.get("suite") != suite]
+    validated += [{"suite": suite, "rows": r, "cols": c, "uavs": n} for r, c, n in sizes]
+    update_card(policy_dir, evaluation=evaluation, validated=validated)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -301,7 +312,7 @@ def run(args: argparse.Namespace) -> int:
     }
     atomic_write_text(out / "config.json", json.dumps(config, indent=1))
     if args.record:
-        record_in_card(args.policy[0], suite, len(scenarios), command or "", summaries)
+        record_in_card(args.policy[0], suite, scenarios, command or "", summaries)
     print(table)
     print(f"wrote {out}/results.jsonl, table.md and figures")
     return 0

@@ -24,6 +24,7 @@ import numpy.typing as npt
 from uavfleet.baselines import make_baseline
 from uavfleet.baselines.fallback import FrontierFallback
 from uavfleet.core import Cell, Policy, Scenario, UavfleetError
+from uavfleet.core.card import AreaLimits
 from uavfleet.core.grid import ActionMask, move
 from uavfleet.ray_cluster import check_engine
 
@@ -48,7 +49,9 @@ class MethodSpec:
     fallback: int | None = None
     """Wrap a learned policy in :class:`FrontierFallback` with this patience."""
     grid_shape: tuple[int, int] | None = None
-    """A learned policy's grid: scenarios are padded with obstacles to it."""
+    """A fixed-grid learned policy's grid: scenarios are padded with obstacles to it."""
+    limits: AreaLimits | None = None
+    """A size-agnostic learned policy's limits: scenarios fly as they are, within them."""
 
     @classmethod
     def for_baseline(cls, name: str) -> MethodSpec:
@@ -59,11 +62,13 @@ class MethodSpec:
     def for_policy(cls, directory: str | Path, fallback: int | None = None) -> MethodSpec:
         """Load the policy once here to check it and learn its grid (raises its PolicyError)."""
         runtime = _load_runtime(str(directory), None)
+        grid = (int(runtime.grid_shape[0]), int(runtime.grid_shape[1]))
         return cls(
             name=Path(directory).resolve().name,
             policy_dir=str(directory),
             fallback=fallback,
-            grid_shape=(int(runtime.grid_shape[0]), int(runtime.grid_shape[1])),
+            grid_shape=None if runtime.size_agnostic else grid,
+            limits=runtime.card.limits,
         )
 
 
@@ -179,7 +184,13 @@ def _make_policies(spec: MethodSpec, count: int, hidden_terrain: bool) -> list[P
 
 
 def fit_scenarios(spec: MethodSpec, scenarios: Sequence[Scenario]) -> list[Scenario]:
-    """Scenarios as this method sees them: padded with obstacles to a policy's grid."""
+    """Scenarios as this method sees them: padded with obstacles to a fixed-grid policy's grid,
+    as they are for a size-agnostic one (refused beyond its limits) and for a baseline."""
+    if spec.limits is not None:
+        for scn in scenarios:
+            refusal = spec.limits.refusal(*scn.shape, scn.num_agents)
+            if refusal is not None:
+                raise EvalError(f"policy {spec.name!r}, scenario {scn.name!r}: {refusal}")
     if spec.grid_shape is None:
         return list(scenarios)
     rows, cols = spec.grid_shape
@@ -339,7 +350,7 @@ def evaluate(
     if options.seeds < 1:
         raise EvalError(f"--seeds must be at least 1, got {options.seeds}")
     for spec in methods:
-        fit_scenarios(spec, scenarios[:1] if spec.grid_shape is None else scenarios)
+        fit_scenarios(spec, scenarios[:1] if spec.policy_dir is None else scenarios)
     tasks = [
         _Task(spec, m, s, first, items, options, keep_owner=(s == 0 and first == 0))
         for m, spec in enumerate(methods)

@@ -6,6 +6,10 @@ observation spec version, channel tuple, action table, grid size) with a :class:
 that says which. The card itself is read and checked by :mod:`uavfleet.core.card` (no torch).
 A runtime is a :class:`uavfleet.core.policy.Policy`: ``reset`` then ``act(obs, masks)``.
 
+Two kinds of policy: a fixed-grid one (its card has no ``limits``) is fed areas padded south and
+east to its grid (:func:`pad_observations`); a size-agnostic one is fed the area's own grid, with
+no padding, for any area and fleet within its card's ``limits``, and refuses one beyond them.
+
 Masking happens here, the same in evaluation and in flight: the TorchScript module returns raw
 logits ``[N, 5]`` and illegal actions get :data:`MASKED_LOGIT` before the argmax or the sample.
 """
@@ -76,7 +80,25 @@ class PolicyRuntime:
 
     @property
     def grid_shape(self) -> tuple[int, int]:
+        """The grid it was trained on (a fixed-grid policy's areas are padded to it)."""
         return self.card.grid_shape
+
+    @property
+    def size_agnostic(self) -> bool:
+        """It takes each area's own grid, within ``card.limits``."""
+        return self.card.limits is not None
+
+    def refusal(self, rows: int, cols: int, uavs: int | None = None) -> str | None:
+        """Why this policy cannot fly a ``rows x cols`` area with ``uavs`` UAVs (None: it can)."""
+        limits = self.card.limits
+        if limits is not None:
+            return limits.refusal(rows, cols, uavs)
+        if rows > self.grid_shape[0] or cols > self.grid_shape[1]:
+            return (
+                f"the area's grid {rows}x{cols} is larger than the policy's "
+                f"{self.grid_shape[0]}x{self.grid_shape[1]} grid"
+            )
+        return None
 
     @classmethod
     def load(
@@ -142,29 +164,25 @@ class PolicyRuntime:
     # ------------------------------------------------------------------ Policy protocol
 
     def reset(self, scenario: Scenario, seed: int) -> None:
-        rows, cols = scenario.shape
-        if rows > self.grid_shape[0] or cols > self.grid_shape[1]:
-            raise PolicyError(
-                f"policy {self.name}: scenario {scenario.name!r} is {rows}x{cols}, larger than "
-                f"the policy's {self.grid_shape[0]}x{self.grid_shape[1]} grid"
-            )
+        refusal = self.refusal(*scenario.shape, scenario.num_agents)
+        if refusal is not None:
+            raise PolicyError(f"policy {self.name}: scenario {scenario.name!r}: {refusal}")
         self._rng = np.random.default_rng(seed)
 
     def logits(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
-        """Raw logits ``float32 [N, 5]`` for ``obs float32 [N, 7, H, W]`` (padded to the grid
-        if smaller)."""
+        """Raw logits ``float32 [N, 5]`` for ``obs float32 [N, 7, H, W]`` (a fixed-grid
+        policy's padded to its grid if smaller; a size-agnostic one's as they are)."""
         obs = np.asarray(obs, dtype=np.float32)
         if obs.ndim != 4 or obs.shape[1] != len(self.card.channels):
             raise PolicyError(
                 f"policy {self.name}: observations must be [N, {len(self.card.channels)}, H, W], "
                 f"got {list(obs.shape)}"
             )
-        if obs.shape[2] > self.grid_shape[0] or obs.shape[3] > self.grid_shape[1]:
-            raise PolicyError(
-                f"policy {self.name}: observation grid {obs.shape[2]}x{obs.shape[3]} is larger "
-                f"than the policy's {self.grid_shape[0]}x{self.grid_shape[1]}"
-            )
-        obs = pad_observations(obs, self.grid_shape)
+        refusal = self.refusal(obs.shape[2], obs.shape[3])
+        if refusal is not None:
+            raise PolicyError(f"policy {self.name}: observations: {refusal}")
+        if not self.size_agnostic:
+            obs = pad_observations(obs, self.grid_shape)
         with torch.inference_mode():
             out = self._module(torch.from_numpy(np.ascontiguousarray(obs)))
         result: npt.NDArray[np.float32] = out.numpy().astype(np.float32, copy=False)

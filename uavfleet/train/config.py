@@ -23,6 +23,8 @@ from uavfleet.core.observation import UINT8_MAX_AGENTS
 from uavfleet.core.scenario import ScenarioError, parse_spec
 
 MODES = ("ippo", "shared", "mappo")
+#: Network architectures: the paper's fixed-grid CNN, or the size-agnostic FieldNet.
+ARCHS = ("conv", "field")
 COMM_MODELS = ("shared", "per-agent")
 
 
@@ -128,6 +130,9 @@ class TrainConfig:
     """stop the update epochs early when the approximate KL exceeds this"""
 
     # --- networks
+    arch: str = "conv"
+    """network: 'conv' (the paper's CNN, sized to the grid) or 'field' (size-agnostic: planned
+    distance fields, an egocentric crop and pooled numbers; see docs/training.md)"""
     conv_channels: tuple[int, int] = (16, 16)
     """filters of the two 3x3 conv layers"""
     conv_padding: int = 0
@@ -290,6 +295,10 @@ def _validate(cfg: TrainConfig) -> None:
         raise bad("hidden", "must be one or more positive layer sizes")
     if cfg.conv_padding not in (0, 1):
         raise bad("conv_padding", "must be 0 or 1")
+    if cfg.arch not in ARCHS:
+        raise bad("arch", f"must be one of {', '.join(ARCHS)}")
+    if cfg.arch == "field" and cfg.mode == "mappo":
+        raise bad("arch", "the field network reads one agent's observation, not mappo's state")
     if cfg.shared_trunk and cfg.mode == "mappo":
         raise bad("shared_trunk", "a central critic reads the global state, not the actor's trunk")
     if cfg.share_experience and cfg.mode != "ippo":

@@ -17,13 +17,31 @@ from typing import Any
 import torch
 from torch import nn
 
-from uavfleet.core.card import FORMAT, POLICY_NAME, PolicyCard, sha256_file, update_card
+from uavfleet.core.card import (
+    FORMAT,
+    POLICY_NAME,
+    AreaLimits,
+    PolicyCard,
+    sha256_file,
+    update_card,
+)
 from uavfleet.core.grid import ACTION_NAMES
 from uavfleet.core.observation import OBS_CHANNELS, OBS_SPEC_VERSION
 from uavfleet.train.config import TrainConfig
 from uavfleet.train.networks import count_parameters, make_actor
 
-__all__ = ["export_policy", "export_untrained_policy", "policy_module", "update_card"]
+__all__ = [
+    "FIELD_LIMITS",
+    "export_policy",
+    "export_untrained_policy",
+    "policy_module",
+    "update_card",
+]
+
+#: What a size-agnostic (``arch = "field"``) policy's card accepts unless export is told
+#: otherwise: the sizes and fleets its tests and evaluation suites cover (12x12 to 64x64 areas,
+#: 1 to 8 UAVs).
+FIELD_LIMITS = AreaLimits(rows=(12, 64), cols=(12, 64), uavs=(1, 8))
 
 
 class ActorPolicy(nn.Module):
@@ -97,8 +115,12 @@ def export_policy(
     name: str | None = None,
     evaluation: dict[str, Any] | None = None,
     decision: str = "sample",
+    limits: AreaLimits | None = None,
 ) -> Path:
-    """Write ``policy.pt`` and ``card.json`` into ``directory``; returns the directory."""
+    """Write ``policy.pt`` and ``card.json`` into ``directory``; returns the directory.
+
+    A size-agnostic network (``cfg.arch == "field"``) gets ``limits`` (default
+    :data:`FIELD_LIMITS`) in its card; a fixed-grid one none (its areas are padded)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     module = policy_module(nets)
@@ -123,6 +145,7 @@ def export_policy(
         num_agents=cfg.num_agents,
         parameters=count_parameters(module),
         decision=decision,
+        limits=(limits or FIELD_LIMITS) if cfg.arch == "field" else None,
     )
     card.write(directory)
     return directory
@@ -132,13 +155,14 @@ def export_untrained_policy(
     directory: str | Path, grid_shape: tuple[int, int], *, command: str, **actor_sizes: Any
 ) -> Path:
     """Export a freshly initialized actor (seeded) for ``grid_shape``: a real policy file for
-    tests and timing benchmarks where no trained policy of that grid exists."""
+    tests and timing benchmarks where no trained policy of that grid exists (``arch="field"``:
+    a size-agnostic one, ``grid_shape`` then only named in its card)."""
     torch.manual_seed(0)
     actor = make_actor(len(OBS_CHANNELS), grid_shape, **actor_sizes)
     nets = types.SimpleNamespace(actors=nn.ModuleList([actor]))
     return export_policy(
         nets,
-        TrainConfig(),
+        TrainConfig(arch=actor_sizes.get("arch", "conv")),
         directory,
         grid_shape=grid_shape,
         train_steps=0,

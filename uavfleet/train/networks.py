@@ -2,6 +2,7 @@
 
 Actor: conv3x3(C->16) ReLU, conv3x3(16->16) ReLU, maxpool 2x2, FC 256 ReLU, FC 256 ReLU, 5 logits.
 The critic has the same shape with ``out`` values (1, or one per agent for a central critic).
+``arch="field"`` builds the size-agnostic :class:`uavfleet.train.fieldnet.FieldNet` instead.
 """
 
 from __future__ import annotations
@@ -13,6 +14,9 @@ import torch
 from torch import nn
 
 from uavfleet.core.grid import NUM_ACTIONS
+from uavfleet.core.observation import NUM_CHANNELS
+from uavfleet.train.config import ARCHS
+from uavfleet.train.fieldnet import FieldNet
 
 #: Logit given to illegal actions: far below any real logit, finite so softmax stays defined.
 MASKED_LOGIT = -1e9
@@ -91,15 +95,37 @@ class ConvNet(nn.Module):
         return self.head[-1]
 
 
-def make_actor(in_channels: int, grid_shape: tuple[int, int], **sizes: Any) -> ConvNet:
+def make_actor(
+    in_channels: int, grid_shape: tuple[int, int], arch: str = "conv", **sizes: Any
+) -> ConvNet | FieldNet:
     # Small final gain: near-uniform initial policy (CleanRL uses 0.01).
-    return ConvNet(in_channels, grid_shape, NUM_ACTIONS, out_gain=0.01, **sizes)
+    return _make(arch, in_channels, grid_shape, NUM_ACTIONS, 0.01, sizes)
 
 
 def make_critic(
-    in_channels: int, grid_shape: tuple[int, int], out: int = 1, **sizes: Any
-) -> ConvNet:
-    return ConvNet(in_channels, grid_shape, out, out_gain=1.0, **sizes)
+    in_channels: int, grid_shape: tuple[int, int], out: int = 1, arch: str = "conv", **sizes: Any
+) -> ConvNet | FieldNet:
+    return _make(arch, in_channels, grid_shape, out, 1.0, sizes)
+
+
+def _make(
+    arch: str,
+    in_channels: int,
+    grid_shape: tuple[int, int],
+    out: int,
+    gain: float,
+    sizes: dict[str, Any],
+) -> ConvNet | FieldNet:
+    if arch == "field":
+        # Reads the seven observation channels by name at any grid size; the conv layout
+        # keys of the paper's CNN (padding, pooling) do not apply to it.
+        if in_channels != NUM_CHANNELS:
+            raise ValueError(f"the field network reads the {NUM_CHANNELS} observation channels")
+        keep = {k: v for k, v in sizes.items() if k in ("conv_channels", "hidden")}
+        return FieldNet(out, out_gain=gain, **keep)
+    if arch != "conv":
+        raise ValueError(f"arch {arch!r} must be one of {', '.join(ARCHS)}")
+    return ConvNet(in_channels, grid_shape, out, out_gain=gain, **sizes)
 
 
 def make_value_head(size: int, out: int = 1) -> nn.Linear:

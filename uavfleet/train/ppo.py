@@ -93,6 +93,7 @@ class MultiAgentNets(nn.Module):
             "conv_padding": cfg.conv_padding,
             "hidden": tuple(cfg.hidden),
             "pool_each": cfg.pool_each,
+            "arch": cfg.arch,
         }
         per_agent_actors = cfg.mode == "ippo" or (cfg.mode == "mappo" and not cfg.share_actor)
         self.shared_trunk = cfg.shared_trunk

@@ -1,0 +1,148 @@
+"""FieldNet: its planned distance fields against the core BFS, what it reads per action, and
+that it runs (eager and scripted) on any grid and fleet size."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import torch
+
+from uavfleet.core import build_observations
+from uavfleet.core.planning import distance_field
+from uavfleet.train.config import ConfigError, from_dict
+from uavfleet.train.fieldnet import ACTION_FEATURES, FieldNet, wavefront
+from uavfleet.train.networks import count_parameters, make_actor, make_critic
+
+# WAIT, UP, DOWN, LEFT, RIGHT; per-action numbers are [gain to unexplored, gain to mine, ...].
+UP, DOWN, LEFT, RIGHT = 1, 2, 3, 4
+
+
+def _rooms(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
+    """Random obstacles plus two walls with one door each: paths that must turn."""
+    obstacles = rng.random((h, w)) < 0.15
+    obstacles[h // 3, :] = True
+    obstacles[h // 3, rng.integers(w)] = False
+    obstacles[:, w // 2] = True
+    obstacles[rng.integers(h), w // 2] = False
+    return obstacles
+
+
+@pytest.mark.parametrize("shape", [(12, 12), (20, 20), (17, 41), (41, 9)])
+def test_wavefront_matches_bfs(shape):
+    rng = np.random.default_rng(shape[0] * 100 + shape[1])
+    h, w = shape
+    obstacles = np.stack([_rooms(rng, h, w) for _ in range(3)])
+    sources = np.zeros((3, 2, h, w), dtype=bool)
+    for b in range(3):
+        free = np.argwhere(~obstacles[b])
+        for k in range(2):
+            for r, c in free[rng.choice(len(free), size=k + 1, replace=False)]:
+                sources[b, k, r, c] = True
+    got = wavefront(torch.from_numpy(sources), torch.from_numpy(~obstacles)[:, None]).numpy()
+    want = distance_field(obstacles[:, None], sources).astype(np.float32)
+    want[want < 0] = h * w  # unreachable and obstacles
+    np.testing.assert_array_equal(got, want)
+
+
+def _obs(obstacles, explored, positions):
+    """One observation per UAV of a shared map, ``float32 [N, 7, H, W]``."""
+    h, w = obstacles.shape
+    n = len(positions)
+    return build_observations(
+        obstacles,
+        explored[None],
+        explored[None].astype(np.int64),
+        np.array(positions),
+        np.zeros(n, dtype=np.int64),
+        np.array([h - 1, 0]),
+    )
+
+
+def _gains(net: FieldNet, obs: np.ndarray) -> np.ndarray:
+    """``[N, 5, 2]``: per action, how much closer it gets to unexplored / to its own share."""
+    _, numbers = net.inputs(torch.from_numpy(obs))
+    return numbers[:, : 5 * ACTION_FEATURES].reshape(len(obs), 5, ACTION_FEATURES)[..., :2].numpy()
+
+
+def test_per_action_gains_point_to_the_nearest_unexplored_cell():
+    net = FieldNet(5)
+    obstacles = np.zeros((9, 12), dtype=bool)
+    explored = np.ones((9, 12), dtype=bool)
+    explored[:, 10:] = False  # unexplored: the two eastern columns
+    gains = _gains(net, _obs(obstacles, explored, [(4, 5)]))[0]
+    assert gains[RIGHT, 0] == 1 and gains[LEFT, 0] == -1
+    assert gains[UP, 0] == 0 and gains[DOWN, 0] == 0
+    # A wall east of it with a door to the south: the way round starts south.
+    obstacles[:, 6] = True
+    obstacles[8, 6] = False
+    gains = _gains(net, _obs(obstacles, explored, [(4, 5)]))[0]
+    assert gains[DOWN, 0] == 1 and gains[UP, 0] == -1 and gains[RIGHT, 0] == 0
+
+
+def test_own_share_leaves_the_teammates_region_to_them():
+    net = FieldNet(5)
+    obstacles = np.zeros((5, 21), dtype=bool)
+    explored = np.ones((5, 21), dtype=bool)
+    explored[:, :2] = False  # west, next to the teammate
+    explored[:, 19:] = False  # east, far from everyone
+    gains = _gains(net, _obs(obstacles, explored, [(2, 6), (2, 3)]))
+    me, mate = gains
+    assert me[LEFT, 0] == 1  # the nearest unexplored cells are west ...
+    assert me[RIGHT, 1] == 1 and me[LEFT, 1] == -1  # ... but its own share is east
+    assert mate[LEFT, 1] == 1  # the teammate's share is west
+
+
+@pytest.mark.parametrize("shape", [(12, 12), (20, 20), (33, 47), (64, 64)])
+def test_scripted_matches_eager_on_any_grid_and_fleet(shape):
+    rng = np.random.default_rng(1)
+    h, w = shape
+    obstacles = rng.random(shape) < 0.1
+    free = np.argwhere(~obstacles)
+    explored = np.zeros(shape, dtype=bool)
+    explored[: h // 2] = True
+    torch.manual_seed(0)
+    net = FieldNet(5).eval()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        scripted = torch.jit.script(net)
+    for n in (1, 3, 8):
+        positions = [tuple(free[i]) for i in rng.choice(len(free), size=n, replace=False)]
+        x = torch.from_numpy(_obs(obstacles, explored, positions))
+        out = scripted(x)
+        assert out.shape == (n, 5) and torch.isfinite(out).all()
+        torch.testing.assert_close(out, net(x))
+
+
+def test_gradients_reach_the_learned_part_only():
+    net = FieldNet(5)
+    x = torch.from_numpy(_obs(np.zeros((10, 10), bool), np.eye(10, dtype=bool), [(0, 0)]))
+    x.requires_grad_(True)
+    net(x).sum().backward()
+    assert x.grad is None  # the planning step is constant
+    assert all(p.grad is not None for p in net.parameters())
+
+
+def test_make_actor_and_critic_select_the_field_network():
+    actor = make_actor(7, (20, 20), arch="field", hidden=(64,), conv_padding=1, pool_each=False)
+    critic = make_critic(7, (20, 20), arch="field", hidden=(64,))
+    assert isinstance(actor, FieldNet) and isinstance(critic, FieldNet)
+    assert actor(torch.zeros(2, 7, 30, 13)).shape == (2, 5)
+    assert critic(torch.zeros(2, 7, 30, 13)).shape == (2, 1)
+    # its size does not depend on the grid it is built for
+    assert count_parameters(make_actor(7, (64, 64), arch="field", hidden=(64,))) == (
+        count_parameters(actor)
+    )
+    with pytest.raises(ValueError, match="arch 'mlp'"):
+        make_actor(7, (20, 20), arch="mlp")
+
+
+def test_config_arch_key():
+    base = {"env": ["random:8x8:0.1:2"], "num_envs": 2, "num_steps": 8, "minibatch_size": 16}
+    assert from_dict(base).arch == "conv"
+    assert from_dict({**base, "arch": "field"}).arch == "field"
+    with pytest.raises(ConfigError, match="arch = 'mlp'"):
+        from_dict({**base, "arch": "mlp"})
+    with pytest.raises(ConfigError, match="mappo"):
+        from_dict({**base, "arch": "field", "mode": "mappo", "shared_trunk": False})

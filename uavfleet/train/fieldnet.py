@@ -1,0 +1,211 @@
+"""FieldNet: a size-agnostic actor/critic that plans on the observation before it decides.
+
+In the manner of Value Iteration Networks (Tamar, Wu, Thomas, Levine and Abbeel, "Value
+Iteration Networks", NeurIPS 2016), the module holds a fixed planning step: a masked wavefront
+(repeated 4-neighbour minimum over free cells, +1 per step, until nothing changes) computes, with
+no gradients, geodesic distance fields from the agent's four neighbour cells and from its
+teammates, all as channels of one tensor. From them it reads, per action, how far the nearest
+unexplored cell is, and the nearest unexplored cell that is closer to this agent than to any
+teammate (its Voronoi share, which is what the greedy planner's target claims approximate).
+Those per-action numbers, a small egocentric crop (padded with obstacles) through two convs,
+and a few pooled numbers go through an MLP to the logits (or to a value).
+
+Nothing in it depends on the grid's size or the fleet's: the fields are computed on the area's
+own ``[B, 7, H, W]``, the crop has a fixed size, and every pooled number is a fraction or a
+clamped distance. Scriptable with ``torch.jit.script``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+#: Per-action numbers (x 5 actions) and pooled numbers (see :meth:`FieldNet.inputs`).
+ACTION_FEATURES = 8
+POOLED_FEATURES = 7
+#: Channels of the egocentric crop: obstacle, teammates, explored, visitation, unexplored, mine,
+#: teammate distance (clamped).
+CROP_CHANNELS = 7
+
+
+def _init(layer: nn.Linear | nn.Conv2d, gain: float = float(np.sqrt(2))) -> nn.Linear | nn.Conv2d:
+    nn.init.orthogonal_(layer.weight, gain)
+    if layer.bias is not None:
+        nn.init.zeros_(layer.bias)
+    return layer
+
+
+def wavefront(sources: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
+    """Geodesic 4-neighbour distances ``float32 [B, K, H, W]`` from the cells of each source
+    channel ``sources bool [B, K, H, W]`` through ``free bool [B, 1, H, W]``; cells it cannot
+    reach (and obstacles) hold ``H * W`` (more than any path).
+
+    The wavefront's fixed point, reached in a few rounds rather than one step per cell of
+    distance: each round sweeps every row west to east and back, then every column, with a
+    running minimum (``cummin``) of ``d[k] - k`` that cannot cross an obstacle, because every
+    run of free cells and every obstacle cell sits in its own segment, offset by ``pen`` so that
+    an earlier segment never wins. A round carries a distance along any straight run, so the
+    rounds needed are the turns of the longest shortest path, not its length."""
+    h, w = sources.shape[-2], sources.shape[-1]
+    big = float(h * w)
+    obst = (~free).float()
+    pen = float(h * w + max(h, w) + 1)
+    # Offsets (segment * pen + index) along rows and along columns; float32 is exact here
+    # (below 2**24 up to about 200x200 cells).
+    off_r = (2 * obst.cumsum(3) - obst) * pen + torch.arange(w, dtype=torch.float32)
+    off_c = (2 * obst.cumsum(2) - obst) * pen + torch.arange(h, dtype=torch.float32)[:, None]
+    d = torch.where(sources & free, 0.0, big)
+    for _ in range(h * w):
+        e = torch.minimum(d, torch.cummin(d - off_r, 3)[0] + off_r)
+        e = torch.minimum(e, torch.cummin((e + off_r).flip(3), 3)[0].flip(3) - off_r)
+        e = torch.minimum(e, torch.cummin(e - off_c, 2)[0] + off_c)
+        e = torch.minimum(e, torch.cummin((e + off_c).flip(2), 2)[0].flip(2) - off_c)
+        if torch.equal(e, d):
+            break
+        d = e
+    return d
+
+
+class FieldNet(nn.Module):
+    """``[B, 7, H, W] -> [B, out]`` for any H, W; see the module docstring."""
+
+    def __init__(
+        self,
+        out: int,
+        *,
+        crop: int = 11,
+        conv_channels: tuple[int, int] = (16, 16),
+        hidden: tuple[int, ...] = (128, 128),
+        out_gain: float = 1.0,
+    ) -> None:
+        super().__init__()
+        if crop < 5 or crop % 2 == 0:
+            raise ValueError(f"crop {crop} must be odd and at least 5")
+        self.radius = crop // 2
+        c1, c2 = conv_channels
+        self.conv = nn.Sequential(
+            _init(nn.Conv2d(CROP_CHANNELS, c1, 3)),
+            nn.ReLU(),
+            _init(nn.Conv2d(c1, c2, 3, stride=2)),
+            nn.ReLU(),
+            nn.Flatten(),
+        )
+        side = (crop - 2 - 3) // 2 + 1
+        size = c2 * side * side + 5 * ACTION_FEATURES + POOLED_FEATURES
+        layers: list[nn.Module] = []
+        for width in hidden:
+            layers += [_init(nn.Linear(size, width)), nn.ReLU()]
+            size = width
+        self.trunk = nn.Sequential(*layers)
+        self.out = _init(nn.Linear(size, out), gain=out_gain)
+        self.feature_size = size
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = self.out(self.features(x))
+        return out
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """The last hidden layer's output (what a value head on a shared trunk reads)."""
+        crop, numbers = self.inputs(x)
+        y: torch.Tensor = self.trunk(torch.cat([self.conv(crop), numbers], dim=1))
+        return y
+
+    def out_layer(self) -> nn.Module:
+        return self.out
+
+    def inputs(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The crop ``[B, 7, K, K]`` and the numbers ``[B, 5 * 9 + 7]`` the learned part reads;
+        planned without gradients."""
+        with torch.no_grad():
+            return self._plan(x.float())
+
+    def _plan(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        b, h, w = x.shape[0], x.shape[2], x.shape[3]
+        hw = float(h * w)
+        free = x[:, 0:1] < 0.5
+        me = x[:, 1:2] > 0.5
+        team = x[:, 2:3] > 0.5
+        unexplored = free & (x[:, 3:4] < 0.5)
+        # Distances from this agent, from its nearest teammate, to the nearest unexplored cell;
+        # then to the nearest unexplored cell of its own Voronoi share ("mine").
+        first = wavefront(torch.cat([me, team, unexplored], dim=1), free)
+        from_me, from_team, to_unexplored = first[:, 0:1], first[:, 1:2], first[:, 2:3]
+        mine = unexplored & (from_me < from_team)
+        to_mine = wavefront(mine, free)
+
+        # The egocentric crop, padded with obstacles (and unreachable distances); its centre is
+        # the agent's cell. The first 7 (CROP_CHANNELS) go to the convs.
+        rad = self.radius
+        maps = torch.cat(
+            [
+                x[:, 0:1],
+                x[:, 2:3],
+                x[:, 3:4],
+                x[:, 5:6],
+                unexplored.float(),
+                mine.float(),
+                torch.clamp(from_team, max=8.0) / 8.0,
+                to_unexplored,
+                to_mine,
+            ],
+            dim=1,
+        )
+        fill = torch.zeros(1, maps.shape[1], 1, 1, dtype=maps.dtype)
+        fill[0, 0] = 1.0
+        fill[0, 7:] = hw
+        maps = F.pad(maps - fill, [rad, rad, rad, rad]) + fill
+        flat = me.flatten(1).float().argmax(1)
+        row, col = flat // w, flat % w
+        span = torch.arange(2 * rad + 1)
+        rows = (row[:, None] + span[None, :])[:, :, None]
+        cols = (col[:, None] + span[None, :])[:, None, :]
+        crop = maps.permute(0, 2, 3, 1)[torch.arange(b)[:, None, None], rows, cols]
+        crop = crop.permute(0, 3, 1, 2)
+        # The candidate cells of WAIT, UP, DOWN, LEFT, RIGHT, read from the crop: [B, 9, 5].
+        at = torch.tensor(
+            [[rad, rad], [rad - 1, rad], [rad + 1, rad], [rad, rad - 1], [rad, rad + 1]]
+        )
+        cand = crop[:, :, at[:, 0], at[:, 1]]
+        blocked = cand[:, 0] > 0.5
+        per_action = torch.stack(
+            [
+                _step_gain(cand[:, 7], blocked, hw),
+                _step_gain(cand[:, 8], blocked, hw),
+                blocked.float(),
+                cand[:, 6],
+                cand[:, 3],
+                cand[:, 2],
+                cand[:, 4],
+                cand[:, 5],
+            ],
+            dim=2,
+        ).flatten(1)
+
+        cells = free.flatten(1).sum(1).clamp(min=1).float()
+        n_unexp = unexplored.flatten(1).sum(1).float()
+        n_mine = mine.flatten(1).sum(1).float()
+        scale = float(h + w)
+        pooled = torch.stack(
+            [
+                n_unexp / cells,
+                n_mine / n_unexp.clamp(min=1.0),
+                (n_mine == 0).float(),
+                torch.clamp(cand[:, 7, 0], max=scale) / scale,
+                torch.clamp(cand[:, 8, 0], max=scale) / scale,
+                torch.clamp(x[:, 2].flatten(1).sum(1), max=8.0) / 8.0,
+                x[:, 6].flatten(1).amax(1),
+            ],
+            dim=1,
+        )
+        return crop[:, :7].contiguous(), torch.cat([per_action, pooled], dim=1)
+
+
+def _step_gain(dist: torch.Tensor, blocked: torch.Tensor, hw: float) -> torch.Tensor:
+    """``dist [B, 5]``, a distance field read at the candidate cells (WAIT's first) -> how much
+    closer each move brings its target, in [-1, 1]; 0 where there is none or the move is
+    blocked."""
+    here = dist[:, 0:1]
+    ok = (dist < hw) & (here < hw) & ~blocked
+    return torch.where(ok, torch.clamp(here - dist, -1.0, 1.0), 0.0)
