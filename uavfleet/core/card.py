@@ -124,8 +124,11 @@ class PolicyCard:
         if not isinstance(data, dict):
             raise PolicyError(f"{where}: a model card must be a JSON object")
         names = {f.name for f in dataclasses.fields(cls)}
-        required = {f.name for f in dataclasses.fields(cls) if f.default is dataclasses.MISSING}
-        required -= {"evaluation"}
+        required = {
+            f.name
+            for f in dataclasses.fields(cls)
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        }
         missing = sorted(required - set(data))
         if missing:
             raise PolicyError(f"{where}: missing card field(s) {missing}")
