@@ -8,7 +8,10 @@
    policy grid), mask, run the policy, pass the planner fallback. Median and p99 for 20x20 and
    64x64, and the policy's forward pass alone. The 20x20 policy is the shipped one when
    ``policies/paper-20x20`` exists; 64x64 (and 20x20 without a shipped policy) is an untrained
-   network of the paper's shape exported to TorchScript (same cost as a trained one).
+   network of the paper's shape exported to TorchScript (same cost as a trained one). The
+   size-agnostic field network (``arch = "field"``) gets a row at each size too: the shipped
+   ``policies/coverage`` when it exists (one file for both sizes, fed unpadded), else an
+   untrained one of the same shape.
 2. The demo (mock vehicles, daemons and agents as processes) on a map against the simulator's
    makespan for the same scenario and policy.
 """
@@ -29,11 +32,12 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 
 
-def random_policy(directory: Path, grid: tuple[int, int]) -> Path:
+def random_policy(directory: Path, grid: tuple[int, int], arch: str = "conv") -> Path:
     from uavfleet.train.export import export_untrained_policy
 
+    sizes = {"arch": "field", "hidden": (128, 128)} if arch == "field" else {}
     return export_untrained_policy(
-        directory, grid, command="benchmarks/onboard.py: untrained actor"
+        directory, grid, command="benchmarks/onboard.py: untrained actor", **sizes
     )
 
 
@@ -46,7 +50,7 @@ def decision_times(policy_dir: Path, grid: tuple[int, int], n: int, rng: np.rand
 
     runtime = PolicyRuntime.load(policy_dir, num_threads=1)
     scn = generate_scenario(rng, grid[0], grid[1], 0.1, 3, starts="base")
-    area = make_grid(scn.obstacles, scn.base, runtime.grid_shape)
+    area = make_grid(scn.obstacles, scn.base, None if runtime.size_agnostic else runtime.grid_shape)
     decider = Decider(area, runtime, FrontierFallback(5), 3)
     decider.reset(scn.starts)
     own = FusionMap.empty(scn.shape, 3)
@@ -77,6 +81,7 @@ def decision_times(policy_dir: Path, grid: tuple[int, int], n: int, rng: np.rand
 def part_decisions(n: int, policy20: Path | None) -> None:
     rng = np.random.default_rng(0)
     shipped = policy20 or REPO / "policies" / "paper-20x20"
+    coverage = REPO / "policies" / "coverage"
     print(f"decision time, one thread, {n} decisions each (ms; wall clock, and this thread's CPU")
     print(
         f"time, which leaves out waiting for a core on a shared box; load {os.getloadavg()[0]:.1f})"
@@ -86,12 +91,19 @@ def part_decisions(n: int, policy20: Path | None) -> None:
         f" {'policy med':>10} {'p99':>7}"
     )
     with tempfile.TemporaryDirectory() as tmp:
-        for grid in ((20, 20), (64, 64)):
-            if grid == (20, 20) and (shipped / "policy.pt").exists():
+        for grid, arch in (
+            ((20, 20), "conv"),
+            ((20, 20), "field"),
+            ((64, 64), "conv"),
+            ((64, 64), "field"),
+        ):
+            if arch == "conv" and grid == (20, 20) and (shipped / "policy.pt").exists():
                 pdir, label = shipped, f"trained {shipped.name}"
+            elif arch == "field" and (coverage / "policy.pt").exists():
+                pdir, label = coverage, f"trained {coverage.name} (field)"
             else:
-                pdir = random_policy(Path(tmp) / f"random-{grid[0]}", grid)
-                label = "untrained (random init)"
+                pdir = random_policy(Path(tmp) / f"random-{arch}-{grid[0]}", grid, arch)
+                label = f"untrained {arch}"
             total, pol, cpu, fell_back = decision_times(pdir, grid, n, rng)
             print(
                 f"{grid[0]}x{grid[1]:<3} {label:<26} {np.median(total):7.3f} "
