@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from uavfleet.core.card import PolicyError, read_card, reseal_card, update_card
+from uavfleet.core.card import AreaLimits, PolicyError, read_card, reseal_card, update_card
 
 SHIPPED = sorted(p.parent for p in Path("policies").glob("*/card.json"))
 
@@ -55,3 +55,18 @@ def test_update_refuses_to_reseal_an_edited_card(tmp_path):
     assert path.read_bytes() == before  # nothing overwritten
     assert reseal_card(tmp_path / "p").num_agents == 9  # an explicit, checked re-seal
     assert read_card(tmp_path / "p").num_agents == 9
+
+
+def test_limits_round_trip_and_malformed_ones_are_refused(tmp_path):
+    shutil.copytree("policies/paper-20x20", tmp_path / "p")
+    assert read_card(tmp_path / "p").limits is None  # a fixed-grid card from before limits
+    limits = {"rows": [12, 64], "cols": [10, 40], "uavs": [1, 8]}
+    card = update_card(tmp_path / "p", limits=limits)
+    assert card.limits == AreaLimits((12, 64), (10, 40), (1, 8))
+    assert read_card(tmp_path / "p").limits == card.limits
+    assert card.limits.refusal(64, 40, 8) is None
+    assert "10..40 columns" in (card.limits.refusal(20, 41) or "")
+    for bad in ({"rows": [12, 64]}, {**limits, "uavs": [0, 8]}, {**limits, "rows": [64, 12]}):
+        with pytest.raises(PolicyError, match="malformed card field"):
+            update_card(tmp_path / "p", limits=bad)
+    assert read_card(tmp_path / "p").limits == card.limits  # nothing overwritten
