@@ -102,9 +102,11 @@ def test_eval_cli_refuses_a_suite_beyond_the_limits(tmp_path):
 
     update_card(policy, limits=AreaLimits((12, 24), (12, 24), (1, 8)).to_dict())
     proc = subprocess.run(
-        [sys.executable, "-m", "uavfleet", "eval", "--suite", "rooms-32x32", "--maps", "2"]
-        + ["--policy", str(policy), "--baselines", "none", "--out", str(tmp_path / "ev")]
-        + ["--no-progress"],
+        [
+            *(sys.executable, "-m", "uavfleet", "eval", "--suite", "rooms-32x32", "--maps", "2"),
+            *("--policy", str(policy), "--baselines", "none", "--out", str(tmp_path / "ev")),
+            "--no-progress",
+        ],
         capture_output=True,
         text=True,
         timeout=300,

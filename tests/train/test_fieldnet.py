@@ -48,7 +48,7 @@ def test_wavefront_matches_bfs(shape):
 
 def _obs(obstacles, explored, positions):
     """One observation per UAV of a shared map, ``float32 [N, 7, H, W]``."""
-    h, w = obstacles.shape
+    h = obstacles.shape[0]
     n = len(positions)
     return build_observations(
         obstacles,
@@ -97,7 +97,7 @@ def test_own_share_leaves_the_teammates_region_to_them():
 @pytest.mark.parametrize("shape", [(12, 12), (20, 20), (33, 47), (64, 64)])
 def test_scripted_matches_eager_on_any_grid_and_fleet(shape):
     rng = np.random.default_rng(1)
-    h, w = shape
+    h = shape[0]
     obstacles = rng.random(shape) < 0.1
     free = np.argwhere(~obstacles)
     explored = np.zeros(shape, dtype=bool)

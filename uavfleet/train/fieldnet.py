@@ -83,7 +83,17 @@ class FieldNet(nn.Module):
         super().__init__()
         if crop < 5 or crop % 2 == 0:
             raise ValueError(f"crop {crop} must be odd and at least 5")
-        self.radius = crop // 2
+        self.radius = rad = crop // 2
+        # Constants of the crop (not weights: kept out of the state dict): the padding value of
+        # each planned plane (obstacle 1, distances unreachable at run time, else 0), the
+        # window's rows and columns, and the flat crop cells of WAIT, UP, DOWN, LEFT, RIGHT.
+        fill = torch.zeros(1, CROP_CHANNELS + 2, 1, 1)
+        fill[0, 0] = 1.0
+        self.register_buffer("fill", fill, persistent=False)
+        self.register_buffer("span", torch.arange(crop), persistent=False)
+        centre = rad * crop + rad
+        moves = [centre, centre - crop, centre + crop, centre - 1, centre + 1]
+        self.register_buffer("cand", torch.tensor(moves), persistent=False)
         c1, c2 = conv_channels
         self.conv = nn.Sequential(
             _init(nn.Conv2d(CROP_CHANNELS, c1, 3)),
@@ -152,22 +162,19 @@ class FieldNet(nn.Module):
             ],
             dim=1,
         )
-        fill = torch.zeros(1, maps.shape[1], 1, 1, dtype=maps.dtype)
-        fill[0, 0] = 1.0
+        fill = self.fill.clone()
         fill[0, 7:] = hw
         maps = F.pad(maps - fill, [rad, rad, rad, rad]) + fill
+        # One gather: the window's flat cells in the padded planes, offset by the agent's cell.
+        wp, k = w + 2 * rad, 2 * rad + 1
         flat = me.flatten(1).float().argmax(1)
-        row, col = flat // w, flat % w
-        span = torch.arange(2 * rad + 1)
-        rows = (row[:, None] + span[None, :])[:, :, None]
-        cols = (col[:, None] + span[None, :])[:, None, :]
-        crop = maps.permute(0, 2, 3, 1)[torch.arange(b)[:, None, None], rows, cols]
-        crop = crop.permute(0, 3, 1, 2)
+        corner = (flat // w) * wp + flat % w
+        window = (self.span[:, None] * wp + self.span[None, :]).flatten()
+        index = (corner[:, None] + window[None, :])[:, None, :].expand(-1, maps.shape[1], -1)
+        crop = maps.flatten(2).gather(2, index)
         # The candidate cells of WAIT, UP, DOWN, LEFT, RIGHT, read from the crop: [B, 9, 5].
-        at = torch.tensor(
-            [[rad, rad], [rad - 1, rad], [rad + 1, rad], [rad, rad - 1], [rad, rad + 1]]
-        )
-        cand = crop[:, :, at[:, 0], at[:, 1]]
+        cand = crop.index_select(2, self.cand)
+        crop = crop.view(b, maps.shape[1], k, k)
         blocked = cand[:, 0] > 0.5
         per_action = torch.stack(
             [
@@ -199,7 +206,7 @@ class FieldNet(nn.Module):
             ],
             dim=1,
         )
-        return crop[:, :7].contiguous(), torch.cat([per_action, pooled], dim=1)
+        return crop[:, :7], torch.cat([per_action, pooled], dim=1)
 
 
 def _step_gain(dist: torch.Tensor, blocked: torch.Tensor, hw: float) -> torch.Tensor:
