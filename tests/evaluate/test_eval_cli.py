@@ -165,6 +165,10 @@ def test_record_writes_the_figures_into_the_policy_card(
     assert (shared["comm"], lossy["comm"], lossy["comm_loss"]) == ("shared", "per-agent", 0.3)
     assert shared["greedy"]["coverage_mean"] == 1.0
     assert shared["always-wait"]["makespan_ratio_median"] is None
+    # the sizes it was evaluated on, once per size however often the suite ran
+    sizes = sorted({(*s.shape, s.num_agents) for s in tiny_scenarios()})
+    assert [(v["rows"], v["cols"], v["uavs"]) for v in card["validated"]] == sizes
+    assert {v["suite"] for v in card["validated"]} == {runs[0]["suite"]}
     # the policy still loads: the card stays valid and the file hash is untouched
     from uavfleet.onboard.runtime import PolicyRuntime
 
