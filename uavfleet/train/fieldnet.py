@@ -71,6 +71,10 @@ def wavefront(sources: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
 class FieldNet(nn.Module):
     """``[B, 7, H, W] -> [B, out]`` for any H, W; see the module docstring."""
 
+    fill: torch.Tensor
+    span: torch.Tensor
+    cand: torch.Tensor
+
     def __init__(
         self,
         out: int,
