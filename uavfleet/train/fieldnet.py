@@ -12,15 +12,14 @@ and a few pooled numbers go through an MLP to the logits (or to a value).
 
 Nothing in it depends on the grid's size or the fleet's: the fields are computed on the area's
 own ``[B, 7, H, W]``, the crop has a fixed size, and every pooled number is a fraction or a
-clamped distance. Scriptable with ``torch.jit.script``.
+clamped distance. Scriptable with ``torch.jit.script`` (no ``from __future__ import
+annotations`` here: TorchScript reads the buffers' class annotations as real types).
 """
-
-from __future__ import annotations
 
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torch import nn
+from torch import Tensor, nn
 
 #: Per-action numbers (x 5 actions) and pooled numbers (see :meth:`FieldNet.inputs`).
 ACTION_FEATURES = 8
@@ -71,9 +70,9 @@ def wavefront(sources: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
 class FieldNet(nn.Module):
     """``[B, 7, H, W] -> [B, out]`` for any H, W; see the module docstring."""
 
-    fill: torch.Tensor
-    span: torch.Tensor
-    cand: torch.Tensor
+    fill: Tensor
+    span: Tensor
+    cand: Tensor
 
     def __init__(
         self,
