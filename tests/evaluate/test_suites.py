@@ -26,6 +26,7 @@ def test_builtin_suites_are_seeded_and_shaped(name):
         "rooms-32x32": ((32, 32), 5, 1000),
         "large-64x64": ((64, 64), 8, 2000),
         "robust-20x20": ((20, 20), 3, 500),
+        "small-8x10": ((8, 10), 3, 300),
     }[name]
     if name == "robust-20x20":  # every obstacle hidden
         assert all(s.hidden_count == int(s.obstacles.sum()) > 0 for s in a)

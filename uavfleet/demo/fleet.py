@@ -473,7 +473,7 @@ def run_demo(cfg: DemoConfig) -> dict[str, Any]:
     from uavfleet.onboard.policy_source import load_policy
     from uavfleet.onboard.runner import prepare_grid
 
-    prepare_grid(str(cfg.area), load_policy(cfg.policy), cfg.cell_size_m)
+    prepare_grid(str(cfg.area), load_policy(cfg.policy), cfg.uavs, cfg.cell_size_m)
     cfg.mission = cfg.mission or f"demo-{os.getpid()}"
     cfg.out.mkdir(parents=True, exist_ok=True)
     # A fresh start: no flight log, child output or stored map of an earlier run (only what a

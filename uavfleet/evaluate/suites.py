@@ -12,6 +12,8 @@ up), far from the small seeds training runs use, so evaluation maps are not trai
   base in the corridor, 1000 steps.
 * ``large-64x64``: 50 random 64x64 maps, 10 % obstacles, 8 UAVs leaving from one base,
   2000 steps.
+* ``small-8x10``: 100 random 8x10 maps (the demo field's size), 10 % obstacles, 3 UAVs leaving
+  from one base, 300 steps: the small end of what a size-agnostic policy is validated on.
 * ``robust-20x20``: 100 random 20x20 maps like ``paper-20x20`` (seeds of their own) with every
   obstacle hidden, flown under the suite's conditions (:data:`SUITE_CONDITIONS`): sense radius 1,
   one UAV lost, per-agent maps with 10 % delta loss and 2 steps of delay. The conditions the
@@ -46,6 +48,7 @@ SUITE_SEEDS = {
     "rooms-32x32": 22_000,
     "large-64x64": 23_000,
     "robust-20x20": 24_000,
+    "small-8x10": 25_000,
 }
 
 #: Simulator conditions a built-in suite is flown under unless the command line says otherwise.
@@ -180,6 +183,13 @@ def _robust(i: int) -> Scenario:
     return scn.with_hidden(1.0, rng)  # every obstacle: the draw is fixed, nothing is left
 
 
+def _small(i: int) -> Scenario:
+    rng = np.random.default_rng(SUITE_SEEDS["small-8x10"] + i)
+    return generate_scenario(
+        rng, 8, 10, 0.1, 3, starts="base", max_steps=300, name=f"small-8x10-{i:03d}"
+    )
+
+
 #: name -> (number of maps, map i maker)
 BUILTIN_SUITES: dict[str, tuple[int, Callable[[int], Scenario]]] = {
     "paper-20x20": (100, _paper),
@@ -187,6 +197,7 @@ BUILTIN_SUITES: dict[str, tuple[int, Callable[[int], Scenario]]] = {
     "rooms-32x32": (50, _rooms),
     "large-64x64": (50, _large),
     "robust-20x20": (100, _robust),
+    "small-8x10": (100, _small),
 }
 
 

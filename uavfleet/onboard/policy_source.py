@@ -14,6 +14,7 @@ from pathlib import Path
 
 from uavfleet import policies
 from uavfleet.core import Policy, UavfleetError
+from uavfleet.core.card import AreaLimits, PolicyError
 
 BASELINE_PREFIX = "baseline:"
 
@@ -26,6 +27,14 @@ class LoadedPolicy:
     """The grid the policy was trained on; None: it takes any grid."""
     kind: str
     """``torchscript`` or ``baseline``."""
+    limits: AreaLimits | None = None
+    """A size-agnostic policy's accepted areas and fleets (None: any, or the fixed grid's)."""
+
+    def check_fits(self, rows: int, cols: int, uavs: int) -> None:
+        """Raise a one-line :class:`PolicyError` when the policy cannot fly this area and fleet."""
+        why = self.limits.refusal(rows, cols, uavs) if self.limits is not None else None
+        if why is not None:
+            raise PolicyError(f"policy {self.name}: {why}")
 
 
 def load_policy(spec: str) -> LoadedPolicy:
@@ -51,4 +60,6 @@ def load_policy(spec: str) -> LoadedPolicy:
     from uavfleet.onboard.runtime import PolicyRuntime
 
     runtime = PolicyRuntime.load(path)
+    if runtime.size_agnostic:  # each area flies on its own grid, within the card's limits
+        return LoadedPolicy(runtime, runtime.name, None, "torchscript", runtime.card.limits)
     return LoadedPolicy(runtime, runtime.name, tuple(runtime.grid_shape), "torchscript")  # type: ignore[arg-type]

@@ -61,12 +61,14 @@ class FlyOptions:
 
 
 def prepare_grid(
-    area_path: str, loaded: LoadedPolicy, cell_size_m: float | None = None
+    area_path: str, loaded: LoadedPolicy, uavs: int, cell_size_m: float | None = None
 ) -> tuple[Area, AgentGrid]:
-    """Load the area and place it on the policy's grid (refusing one that does not fit)."""
+    """Load the area and place it on the policy's grid (refusing an area, or a fleet of
+    ``uavs``, that the policy cannot fly)."""
     from uavfleet.geo import load_area
 
     area = load_area(area_path, cell_size_m=cell_size_m)
+    loaded.check_fits(*area.obstacles.shape, uavs)
     grid = make_grid(
         area.obstacles, area.base_cell, loaded.grid_shape, policy_name=f"policy {loaded.name}"
     )
@@ -93,7 +95,7 @@ async def fly(options: FlyOptions) -> FlightSummary:
     from uavfleet.mavlink import Vehicle
 
     loaded = load_policy(options.policy)
-    area, grid = prepare_grid(options.area, loaded, options.cell_size_m)
+    area, grid = prepare_grid(options.area, loaded, options.num_agents, options.cell_size_m)
     cfg = AgentConfig(options.vehicle_id, options.num_agents, options.vehicle, options.flight)
     mesh_cfg = dataclasses.replace(
         options.mesh,
