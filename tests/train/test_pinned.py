@@ -1,0 +1,89 @@
+"""The numbers of tiny seeded runs, pinned: a refactor of the training code must not move them.
+
+``tests/train/data/pinned_runs.json`` holds every metric of every update (wall-clock columns
+aside) and a checksum of the final weights, for one tiny run per network layout: shared,
+IPPO with shared experience, MAPPO, and DAgger followed by PPO. It was written by the code
+before the training modules were split up (``python -m tests.train.test_pinned`` rewrites it;
+do that only for a change that is meant to change what training computes, and say so).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+import torch
+
+from uavfleet.train.checkpoint import load_checkpoint_file
+from uavfleet.train.config import from_dict
+from uavfleet.train.metrics import read_metrics
+
+from .conftest import TINY
+
+PINNED = Path(__file__).parent / "data" / "pinned_runs.json"
+#: Columns that depend on the machine's speed, not on the computation.
+_CLOCK = ("time/elapsed_s", "charts/SPS")
+RUNS: dict[str, dict[str, Any]] = {
+    "shared-trunk": {"mode": "shared", "shared_trunk": True},
+    "ippo-share-exp": {"mode": "ippo", "share_experience": True},
+    "mappo": {"mode": "mappo"},
+    "dagger-then-ppo": {
+        "mode": "shared",
+        "imitate_teacher": "greedy-noholes",
+        "imitate_rounds": 2,
+        "imitate_steps": 8 * 20,
+        "imitate_epochs": 1,
+    },
+}
+
+
+def run_numbers(name: str, out: Path) -> dict[str, Any]:
+    from uavfleet.train.ppo import train
+
+    cfg = from_dict({**TINY, "total_steps": 8 * 16 * 3, "seed": 7, **RUNS[name]})
+    train(cfg, out, export=False)
+    rows = [
+        {k: v for k, v in row.items() if k not in _CLOCK}
+        for row in read_metrics(out / "metrics.csv")
+    ]
+    nets = load_checkpoint_file(out / "checkpoint.pt")["nets"]
+    weights = {k: float(v.double().abs().sum()) for k, v in sorted(nets.items())}
+    return {"rows": rows, "weights": weights}
+
+
+def _same(got: float, want: float) -> bool:
+    if math.isnan(want):
+        return math.isnan(got)
+    return got == pytest.approx(want, rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", list(RUNS))
+def test_a_tiny_seeded_run_gives_the_pinned_numbers(tmp_path, name):
+    torch.set_num_threads(1)
+    want = json.loads(PINNED.read_text())[name]
+    got = run_numbers(name, tmp_path)
+    assert len(got["rows"]) == len(want["rows"]) == 3
+    for i, (g, w) in enumerate(zip(got["rows"], want["rows"], strict=True)):
+        assert set(g) == set(w)
+        moved = {k: (g[k], w[k]) for k in w if not _same(g[k], w[k])}
+        assert not moved, f"update {i + 1}: {moved}"
+    assert list(got["weights"]) == list(want["weights"])
+    moved = {k: v for k, v in got["weights"].items() if not _same(v, want["weights"][k])}
+    assert not moved, moved
+
+
+if __name__ == "__main__":  # rewrite the pinned numbers (see the module docstring)
+    import tempfile
+
+    torch.set_num_threads(1)
+    pinned = {}
+    for run in RUNS:
+        with tempfile.TemporaryDirectory() as tmp:
+            pinned[run] = run_numbers(run, Path(tmp))
+    PINNED.parent.mkdir(exist_ok=True)
+    PINNED.write_text(json.dumps(pinned, indent=1, allow_nan=True) + "\n")
+    print(f"wrote {PINNED}", file=sys.stderr)
