@@ -290,7 +290,7 @@ def engines_part(maps: int, train_steps: int) -> None:
     from uavfleet.evaluate.suites import resolve_suite
     from uavfleet.ray_cluster import ray_session
     from uavfleet.train.config import build_config
-    from uavfleet.train.ppo import train
+    from uavfleet.train.pipeline import train
     from uavfleet.train.ray_rollout import train_on_ray
 
     _, scenarios = resolve_suite("matlab-12x12", maps)

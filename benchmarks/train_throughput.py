@@ -29,27 +29,27 @@ import torch
 
 from uavfleet.train.config import build_config
 from uavfleet.train.metrics import read_metrics
+from uavfleet.train.pipeline import run
 from uavfleet.train.plots import moving_average
 from uavfleet.train.ppo import Trainer
 
 
 def throughput(preset: str, overrides: list[str], updates: int) -> None:
     cfg = build_config(preset, None, ["checkpoint_every=100000", *overrides])
-    with tempfile.TemporaryDirectory() as tmp:
-        trainer = Trainer(cfg, tmp)
-        torch.set_num_threads(cfg.torch_threads)
-        trainer.reset_env()
-        trainer.collect()  # warm-up (allocations, first episodes)
+    trainer = Trainer(cfg)
+    torch.set_num_threads(cfg.torch_threads)
+    trainer.reset_env()
+    trainer.collect()  # warm-up (allocations, first episodes)
+    trainer.learn(0.0)
+    t_roll = t_learn = 0.0
+    for _ in range(updates):
+        t0 = time.perf_counter()
+        trainer.collect()
+        t1 = time.perf_counter()
         trainer.learn(0.0)
-        t_roll = t_learn = 0.0
-        for _ in range(updates):
-            t0 = time.perf_counter()
-            trainer.collect()
-            t1 = time.perf_counter()
-            trainer.learn(0.0)
-            t2 = time.perf_counter()
-            t_roll += t1 - t0
-            t_learn += t2 - t1
+        t2 = time.perf_counter()
+        t_roll += t1 - t0
+        t_learn += t2 - t1
     agent_steps = updates * cfg.num_envs * cfg.num_steps * cfg.num_agents
     total = t_roll + t_learn
     print(
@@ -97,7 +97,7 @@ def imitation_to_suite(overrides: list[str], maps: int) -> None:
         f"first {len(suite)} maps, pure policy (card decision: sample, T=1)"
     )
     with tempfile.TemporaryDirectory() as tmp:
-        trainer = Trainer(cfg, tmp)
+        trainer = Trainer(cfg)
         clock = {"train": 0.0, "since": time.monotonic()}
 
         def on_round(row: dict[str, object]) -> None:
@@ -120,7 +120,10 @@ def imitation_to_suite(overrides: list[str], maps: int) -> None:
             )
             clock["since"] = time.monotonic()
 
-        imitate(trainer, on_round)
+        imitate(
+            trainer.env, trainer.nets, trainer.optimizer, cfg,
+            rng=trainer.rng, gen=trainer.gen, on_event=on_round,
+        )  # fmt: skip
 
 
 def main() -> None:
@@ -148,7 +151,7 @@ def main() -> None:
     elif args.minutes > 0:
         cfg = build_config(args.preset, None, ["checkpoint_every=100000", *args.set])
         with tempfile.TemporaryDirectory() as tmp:
-            trainer = Trainer(cfg, tmp)
+            trainer = Trainer(cfg)
             deadline = time.monotonic() + 60 * args.minutes
 
             def on_update(row: dict[str, float]) -> None:
@@ -156,7 +159,7 @@ def main() -> None:
                     raise KeyboardInterrupt
 
             try:
-                trainer.run(export=False, on_update=on_update)
+                run(trainer, tmp, export=False, on_update=on_update)
             except KeyboardInterrupt:
                 pass  # the time budget is spent
             rows = read_metrics(f"{tmp}/metrics.csv")

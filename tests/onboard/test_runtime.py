@@ -13,9 +13,9 @@ import torch
 from uavfleet.core import Policy, Scenario
 from uavfleet.core.card import card_digest, reseal_card
 from uavfleet.onboard.runtime import PolicyError, PolicyRuntime, pad_observations
+from uavfleet.train.agents import MultiAgentNets
 from uavfleet.train.config import from_dict
 from uavfleet.train.export import export_policy
-from uavfleet.train.ppo import MultiAgentNets
 
 GRID = (8, 10)
 

@@ -19,7 +19,8 @@ from uavfleet.train.checkpoint import (
     load_checkpoint_file,
 )
 from uavfleet.train.envs import make_training_env
-from uavfleet.train.ppo import Trainer, TrainError, train
+from uavfleet.train.pipeline import TrainError, train
+from uavfleet.train.ppo import Trainer
 
 
 class _Touch:
@@ -67,9 +68,9 @@ def test_a_crafted_checkpoint_is_refused_and_runs_nothing(tmp_path, tiny_config,
     assert err.count("\n") == 1 and "refused" in err and str(path) in err
     assert not out.exists()
     with pytest.raises(TrainError, match=r"init_from.*refused"):
-        Trainer(tiny_config.replace(init_from=str(path)), tmp_path / "other")
+        Trainer(tiny_config.replace(init_from=str(path)))
     with pytest.raises(CheckpointError, match="refused"):
-        Trainer(tiny_config, tmp_path).run(resume=True)
+        train(tiny_config, tmp_path, resume=True)
     assert main(["train", "--out", str(tmp_path), "--resume", "--no-progress"]) == 2
     assert "refused" in capsys.readouterr().err
     assert not marker.exists()
@@ -96,9 +97,7 @@ def test_a_version_1_checkpoint_exports_and_resumes_without_unpickling_its_env(
     state.update(version=1, env=pickle.dumps(_Touch(marker)))
     torch.save(state, old / CHECKPOINT_NAME)
     with caplog.at_level("WARNING"):
-        resumed = Trainer(tiny_config.replace(total_steps=8 * 16 * 3), old).run(
-            resume=True, export=False
-        )
+        resumed = train(tiny_config.replace(total_steps=8 * 16 * 3), old, resume=True, export=False)
     assert resumed.updates == 3
     assert "version 1 checkpoint" in caplog.text and "fresh episodes" in caplog.text
     state.update(version=1, env=pickle.dumps(_Touch(marker)))  # the resume wrote version 2

@@ -10,10 +10,10 @@ import torch
 
 from uavfleet.core import ACTION_NAMES, OBS_CHANNELS, OBS_SPEC_VERSION
 from uavfleet.onboard.runtime import PolicyRuntime, sha256_file
+from uavfleet.train.agents import MultiAgentNets
 from uavfleet.train.config import from_dict
 from uavfleet.train.export import export_policy, policy_module, update_card
 from uavfleet.train.networks import count_parameters, make_actor
-from uavfleet.train.ppo import MultiAgentNets
 
 
 def _random_obs(rng: np.random.Generator, n: int, h: int, w: int) -> np.ndarray:

@@ -13,13 +13,14 @@ from uavfleet.core import OBS_FIXED_POINT
 from uavfleet.train.config import ConfigError, from_dict
 from uavfleet.train.imitation import DaggerCollector, discounted_returns, fit
 from uavfleet.train.networks import masked_logits
-from uavfleet.train.ppo import (
+from uavfleet.train.pipeline import (
     IMITATION_CHECKPOINT,
-    Trainer,
     TrainError,
     load_checkpoint_file,
+    run,
     train,
 )
+from uavfleet.train.ppo import Trainer
 
 from .conftest import TINY
 
@@ -51,15 +52,17 @@ def _agreement(trainer: Trainer, data) -> float:
 
 def test_the_student_learns_the_teachers_choices():
     cfg = from_dict({**IMITATE, "conv_channels": [16, 16], "hidden": [64], "learning_rate": 3e-3})
-    trainer = Trainer(cfg, "unused")
-    collector = DaggerCollector(trainer, "greedy-noholes")
+    trainer = Trainer(cfg)
+    collector = DaggerCollector(trainer.env, trainer.nets, "greedy-noholes", cfg, trainer.gen)
     train_set = collector.collect(8 * 150, student_flies=False)
     held_out = collector.collect(8 * 40, student_flies=False)
     assert len(train_set) > 1000
     # only exploring UAVs are labelled, observations are exact multiples of 1/12
     assert train_set.obs.dtype == np.uint8 and train_set.obs.max() == OBS_FIXED_POINT
     before = _agreement(trainer, held_out)
-    stats = fit(trainer, train_set, epochs=12, vf_coef=0.5)
+    stats = fit(
+        trainer.nets, trainer.optimizer, train_set, cfg, trainer.rng, epochs=12, vf_coef=0.5
+    )
     after = _agreement(trainer, held_out)
     assert after > before + 0.2 and after > 0.6, (before, after)
     assert stats["imitation/accuracy"] > 0.6
@@ -123,24 +126,24 @@ def test_a_run_can_start_from_an_imitation_checkpoint(tmp_path):
     train(imitation, tmp_path / "bc", command="uavfleet train ... bc")
     source = tmp_path / "bc" / IMITATION_CHECKPOINT
     fine = from_dict({**TINY, "total_steps": 8 * 16, "init_from": str(source)})
-    trainer = Trainer(fine, tmp_path / "ppo", command="uavfleet train ... ppo")
+    trainer = Trainer(fine, command="uavfleet train ... ppo")
     start = load_checkpoint_file(source)["nets"]
     for name, value in trainer.nets.state_dict().items():
         torch.testing.assert_close(value, start[name])
-    result = trainer.run()
+    result = run(trainer, tmp_path / "ppo")
     card = json.loads((result.policy_dir / "card.json").read_text())
     assert card["train_steps"] == 2 * 320 + 8 * 16  # the imitation's steps count too
     assert card["command"].startswith("uavfleet train ... bc") and "ppo" in card["command"]
     assert card["config"]["init_from"] == str(source)
     with pytest.raises(TrainError, match="do not fit"):
-        Trainer(fine.replace(hidden=[48]), tmp_path / "bad")
+        Trainer(fine.replace(hidden=[48]))
 
 
 def test_critic_warmup_leaves_the_inherited_actor_alone(tmp_path):
     train(from_dict({**IMITATE, "total_steps": 0, "shared_trunk": True}), tmp_path / "bc")
     source = str(tmp_path / "bc" / IMITATION_CHECKPOINT)
     cfg = from_dict({**TINY, "shared_trunk": True, "init_from": source, "total_steps": 8 * 16 * 3})
-    trainer = Trainer(cfg.replace(critic_warmup_updates=2), tmp_path / "warm")
+    trainer = Trainer(cfg.replace(critic_warmup_updates=2))
     before = {k: v.clone() for k, v in trainer.nets.actors.state_dict().items()}
     heads = {k: v.clone() for k, v in trainer.nets.value_heads.state_dict().items()}
     trainer.reset_env()
@@ -162,9 +165,9 @@ def test_critic_warmup_leaves_the_inherited_actor_alone(tmp_path):
 )
 def test_imitation_trains_every_actor_layout(tmp_path, changes):
     cfg = from_dict({**IMITATE, "total_steps": 0, **changes})
-    trainer = Trainer(cfg, tmp_path)
+    trainer = Trainer(cfg)
     before = [p.clone() for p in trainer.nets.actors.parameters()]
-    result = trainer.run()
+    result = run(trainer, tmp_path)
     after = list(trainer.nets.actors.parameters())
     assert all(not torch.equal(a, b) for a, b in zip(before, after, strict=True))
     card = json.loads((result.policy_dir / "card.json").read_text())
@@ -176,9 +179,13 @@ def test_imitation_trains_every_actor_layout(tmp_path, changes):
 def test_imitation_reports_progress_within_each_round():
     from uavfleet.train.imitation import imitate
 
-    trainer = Trainer(from_dict({**IMITATE, "total_steps": 0}), "unused")
+    cfg = from_dict({**IMITATE, "total_steps": 0})
+    trainer = Trainer(cfg)
     events: list[dict] = []
-    rows = imitate(trainer, events.append)
+    rows = imitate(
+        trainer.env, trainer.nets, trainer.optimizer, cfg,
+        rng=trainer.rng, gen=trainer.gen, on_event=events.append,
+    )  # fmt: skip
     kinds = [e["event"] for e in events]
     assert kinds.count("round") == 2 and kinds[-1] == "round"
     for rnd in (0, 1):

@@ -5,12 +5,15 @@ aside) and a checksum of the final weights, for one tiny run per network layout:
 IPPO with shared experience, MAPPO, and DAgger followed by PPO. It was written by the code
 before the training modules were split up (``python -m tests.train.test_pinned`` rewrites it;
 do that only for a change that is meant to change what training computes, and say so).
+``data/pre-split-run`` is the DAgger-then-PPO run of that code stopped after two updates (its
+checkpoint and metrics.csv), so a resume of a checkpoint written before the split is checked too.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import shutil
 import sys
 from pathlib import Path
 from typing import Any
@@ -25,6 +28,7 @@ from uavfleet.train.metrics import read_metrics
 from .conftest import TINY
 
 PINNED = Path(__file__).parent / "data" / "pinned_runs.json"
+PRE_SPLIT_RUN = Path(__file__).parent / "data" / "pre-split-run"
 #: Columns that depend on the machine's speed, not on the computation.
 _CLOCK = ("time/elapsed_s", "charts/SPS")
 RUNS: dict[str, dict[str, Any]] = {
@@ -41,11 +45,11 @@ RUNS: dict[str, dict[str, Any]] = {
 }
 
 
-def run_numbers(name: str, out: Path) -> dict[str, Any]:
-    from uavfleet.train.ppo import train
+def run_numbers(name: str, out: Path, resume: bool = False) -> dict[str, Any]:
+    from uavfleet.train.pipeline import train
 
     cfg = from_dict({**TINY, "total_steps": 8 * 16 * 3, "seed": 7, **RUNS[name]})
-    train(cfg, out, export=False)
+    train(cfg, out, export=False, resume=resume)
     rows = [
         {k: v for k, v in row.items() if k not in _CLOCK}
         for row in read_metrics(out / "metrics.csv")
@@ -61,11 +65,7 @@ def _same(got: float, want: float) -> bool:
     return got == pytest.approx(want, rel=1e-6, abs=1e-9)
 
 
-@pytest.mark.parametrize("name", list(RUNS))
-def test_a_tiny_seeded_run_gives_the_pinned_numbers(tmp_path, name):
-    torch.set_num_threads(1)
-    want = json.loads(PINNED.read_text())[name]
-    got = run_numbers(name, tmp_path)
+def _assert_pinned(got: dict[str, Any], want: dict[str, Any]) -> None:
     assert len(got["rows"]) == len(want["rows"]) == 3
     for i, (g, w) in enumerate(zip(got["rows"], want["rows"], strict=True)):
         assert set(g) == set(w)
@@ -74,6 +74,20 @@ def test_a_tiny_seeded_run_gives_the_pinned_numbers(tmp_path, name):
     assert list(got["weights"]) == list(want["weights"])
     moved = {k: v for k, v in got["weights"].items() if not _same(v, want["weights"][k])}
     assert not moved, moved
+
+
+@pytest.mark.parametrize("name", list(RUNS))
+def test_a_tiny_seeded_run_gives_the_pinned_numbers(tmp_path, name):
+    torch.set_num_threads(1)
+    _assert_pinned(run_numbers(name, tmp_path), json.loads(PINNED.read_text())[name])
+
+
+def test_a_checkpoint_written_before_the_split_resumes_to_the_pinned_numbers(tmp_path):
+    torch.set_num_threads(1)
+    shutil.copytree(PRE_SPLIT_RUN, tmp_path, dirs_exist_ok=True)
+    got = run_numbers("dagger-then-ppo", tmp_path, resume=True)
+    assert not (tmp_path / "imitation.csv").exists()  # the rounds were not flown again
+    _assert_pinned(got, json.loads(PINNED.read_text())["dagger-then-ppo"])
 
 
 if __name__ == "__main__":  # rewrite the pinned numbers (see the module docstring)

@@ -14,7 +14,8 @@ from uavfleet.onboard.runtime import PolicyRuntime
 from uavfleet.train.checkpoint import load_checkpoint_file
 from uavfleet.train.config import from_dict
 from uavfleet.train.metrics import read_metrics
-from uavfleet.train.ppo import Trainer, TrainError, train
+from uavfleet.train.pipeline import TrainError, run, train
+from uavfleet.train.ppo import Trainer
 
 from .conftest import TINY
 
@@ -77,7 +78,7 @@ def test_each_mode_trains_and_exports(tmp_path, tiny_config, changes):
     obs = np.zeros((2, 7, 6, 6), dtype=np.float32)
     assert runtime.act(obs, np.ones((2, 5), dtype=bool)).shape == (2,)
     n_actors = 2 if changes["mode"] == "ippo" or changes.get("share_actor") is False else 1
-    trainer_actors = Trainer(cfg, tmp_path / "x").nets.actors
+    trainer_actors = Trainer(cfg).nets.actors
     assert len(trainer_actors) == n_actors
 
 
@@ -86,7 +87,7 @@ def test_resume_continues_exactly(tmp_path, tiny_config):
     straight = train(cfg, tmp_path / "a", export=False)
     first = cfg.replace(total_steps=8 * 16 * 2)
     train(first, tmp_path / "b", export=False)
-    resumed = Trainer(cfg, tmp_path / "b").run(resume=True, export=False)
+    resumed = train(cfg, tmp_path / "b", resume=True, export=False)
     assert resumed.updates == straight.updates == 4
     a = read_metrics(tmp_path / "a" / "metrics.csv")
     b = read_metrics(tmp_path / "b" / "metrics.csv")
@@ -109,7 +110,7 @@ def test_resume_survives_an_environment_that_no_longer_fits(tmp_path, tiny_confi
     state["env"] = ("def", 0, ("obj", "sim.world:WorldOfYesterday", {}))
     torch.save(state, path)
     with caplog.at_level("WARNING"):
-        resumed = Trainer(cfg, tmp_path).run(resume=True, export=False)
+        resumed = train(cfg, tmp_path, resume=True, export=False)
     assert resumed.updates == 3 and resumed.global_step == 8 * 16 * 3
     assert "fresh episodes" in caplog.text
     assert len(read_metrics(tmp_path / "metrics.csv")) == 3
@@ -132,29 +133,29 @@ def test_the_uint8_rollout_trains_exactly_as_float32_observations_would(tmp_path
     cfg = tiny_config.replace(
         total_steps=8 * 16 * 2, imitate_teacher="greedy", imitate_rounds=1, imitate_steps=128
     )
-    fixed = Trainer(cfg, tmp_path / "u8")
+    fixed = Trainer(cfg)
     assert fixed.buffer.obs.dtype == torch.uint8
-    fixed.run(export=False)
-    floats = Trainer(cfg, tmp_path / "f32", env=_float32_env(cfg))
+    run(fixed, tmp_path / "u8", export=False)
+    floats = Trainer(cfg, env=_float32_env(cfg))
     assert floats.buffer.obs.dtype == torch.float32
-    floats.run(export=False)
+    run(floats, tmp_path / "f32", export=False)
     a = load_checkpoint_file(tmp_path / "u8" / "checkpoint.pt")
     b = load_checkpoint_file(tmp_path / "f32" / "checkpoint.pt")
     for name in a["nets"]:
         torch.testing.assert_close(a["nets"][name], b["nets"][name], rtol=0, atol=0)
     # a checkpoint of a float32 env resumes on a float32 buffer
-    resumed = Trainer(cfg.replace(total_steps=8 * 16 * 3), tmp_path / "f32")
+    resumed = Trainer(cfg.replace(total_steps=8 * 16 * 3))
     assert resumed.buffer.obs.dtype == torch.uint8  # the trainer's own env, until it resumes
-    assert resumed.run(resume=True, export=False).updates == 3
+    assert run(resumed, tmp_path / "f32", resume=True, export=False).updates == 3
     assert resumed.buffer.obs.dtype == torch.float32
 
 
 def test_resume_refuses_another_config(tmp_path, tiny_config):
     train(tiny_config.replace(total_steps=8 * 16), tmp_path, export=False)
     with pytest.raises(TrainError, match="learning_rate"):
-        Trainer(tiny_config.replace(learning_rate=0.1), tmp_path).run(resume=True)
+        train(tiny_config.replace(learning_rate=0.1), tmp_path, resume=True)
     with pytest.raises(TrainError, match="no checkpoint"):
-        Trainer(tiny_config, tmp_path / "empty").run(resume=True)
+        train(tiny_config, tmp_path / "empty", resume=True)
 
 
 def _cli_args(out, *extra):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from uavfleet.onboard.runtime import PolicyRuntime
-from uavfleet.train.ppo import train
+from uavfleet.train.pipeline import train
 from uavfleet.train.validate import run_policy, validation_scenarios
 
 

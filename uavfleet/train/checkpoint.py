@@ -14,22 +14,35 @@ calling any constructor, and only when the result is of the type the trainer exp
 Version 1 checkpoints (before this module) stored the environment as a pickle. Their tensors and
 counters load as before (export, ``init_from``, ``--resume``); their environment pickle is never
 unpickled, so a resumed run goes on with fresh episodes and says so.
+
+What a trainer's checkpoint holds, and how a trainer is rebuilt from one, is here too, one function
+each way: :func:`save_trainer` and :func:`resume_trainer`; :func:`load_init` starts a run from
+another run's networks (``init_from``) and :func:`nets_from_checkpoint` rebuilds the networks
+alone (``uavfleet export``).
 """
 
 from __future__ import annotations
 
 import importlib
 import io
+import logging
 import pickle
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
 from uavfleet.core.atomic import atomic_write_bytes
 from uavfleet.core.errors import UavfleetError
+from uavfleet.train.config import TrainConfig, from_dict
+
+if TYPE_CHECKING:
+    from uavfleet.train.agents import MultiAgentNets
+    from uavfleet.train.ppo import Trainer
+
+log = logging.getLogger(__name__)
 
 CHECKPOINT_NAME = "checkpoint.pt"
 IMITATION_CHECKPOINT = "imitation.pt"
@@ -43,6 +56,10 @@ _BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
 
 class CheckpointError(UavfleetError):
     """A checkpoint file that is missing, refused or of an unknown version."""
+
+
+class TrainError(UavfleetError):
+    """A training run that cannot start or resume (bad checkpoint, mismatched config)."""
 
 
 # ---------------------------------------------------------------------------------- files
@@ -83,6 +100,127 @@ def load_checkpoint_file(path: str | Path) -> dict[str, Any]:
         )
     checked: dict[str, Any] = state
     return checked
+
+
+# ---------------------------------------------------------------------------------- a trainer
+
+
+def save_trainer(trainer: Trainer, path: str | Path, wall_time_s: float) -> None:
+    """Everything :func:`resume_trainer` needs to go on exactly where ``trainer`` stands."""
+    state = {
+        "config": trainer.cfg.to_dict(),
+        "update": trainer.update,
+        "global_step": trainer.global_step,
+        "imitated": trainer.imitated,
+        "wall_time_s": wall_time_s,
+        "init_steps": trainer.init_steps,
+        "init_wall_s": trainer.init_wall_s,
+        "nets": trainer.nets.state_dict(),
+        "optimizer": trainer.optimizer.state_dict(),
+        "np_rng": trainer.rng.bit_generator.state,
+        "torch_gen": trainer.gen.get_state(),
+        "env": _checkpoint_env(trainer.env),
+        "next_obs": trainer.next_obs,
+        "next_masks": trainer.next_masks,
+        "next_state": trainer.next_state,
+        "command": trainer.command,
+    }
+    save_checkpoint_file(path, state)
+
+
+def resume_trainer(trainer: Trainer, path: str | Path) -> None:
+    """Put ``trainer`` (built from the same config; only ``total_steps`` may differ) back where
+    the checkpoint at ``path`` left its run: networks, optimizer, generators, counters and, when
+    they still load, the environments and their current observations."""
+    path = Path(path)
+    state = load_checkpoint_file(path)
+    saved, mine = from_dict(state["config"]).to_dict(), trainer.cfg.to_dict()
+    diff = sorted(k for k, v in saved.items() if k != "total_steps" and v != mine[k])
+    if diff:
+        raise TrainError(
+            f"{path} was trained with a different config ({', '.join(diff)}); "
+            "resume with the same settings or start a new --out directory"
+        )
+    trainer.nets.load_state_dict(state["nets"])
+    trainer.optimizer.load_state_dict(state["optimizer"])
+    trainer.rng.bit_generator.state = state["np_rng"]
+    trainer.gen.set_state(state["torch_gen"])
+    trainer.update = int(state["update"])
+    trainer.global_step = int(state["global_step"])
+    trainer.imitated = bool(state.get("imitated", False))
+    trainer.wall_time_prev = float(state["wall_time_s"])
+    env = _restore_env(state, type(trainer.env), path)
+    if env is None:
+        trainer.reset_env(trainer.cfg.seed + trainer.update)
+        return
+    trainer.env = env
+    trainer.buffer = trainer.allocate_buffer()  # an older run's env may observe in float32
+    trainer.next_obs, trainer.next_masks = state["next_obs"], state["next_masks"]
+    trainer.next_state = state["next_state"]
+
+
+def load_init(nets: MultiAgentNets, source: str) -> tuple[int, float, str]:
+    """Load the networks of the checkpoint (or run folder) ``source`` into ``nets`` (not its
+    optimizer, counters or episodes); returns its env steps, wall time and command."""
+    path = Path(source)
+    if path.is_dir():
+        path = path / CHECKPOINT_NAME
+    try:
+        state = load_checkpoint_file(path)
+    except CheckpointError as exc:
+        raise TrainError(f"init_from = {source!r}: {exc}") from None
+    try:
+        nets.load_state_dict(state["nets"])
+    except RuntimeError as exc:
+        first = str(exc).splitlines()[1:2] or [str(exc)]
+        raise TrainError(
+            f"init_from = {source!r}: its networks do not fit this config ({first[0].strip()})"
+        ) from None
+    return int(state["global_step"]), float(state["wall_time_s"]), str(state.get("command") or "")
+
+
+def nets_from_checkpoint(path: str | Path) -> tuple[MultiAgentNets, TrainConfig, dict[str, Any]]:
+    """Rebuild the networks of a checkpoint (for ``uavfleet export``)."""
+    from uavfleet.train.agents import MultiAgentNets
+
+    state = load_checkpoint_file(path)
+    cfg = from_dict(state["config"])
+    obs_shape = tuple(int(x) for x in state["next_obs"].shape[-3:])
+    st = state["next_state"]
+    state_shape = None if st is None else tuple(int(x) for x in st.shape[-3:])
+    nets = MultiAgentNets(cfg, obs_shape, state_shape)  # type: ignore[arg-type]
+    nets.load_state_dict(state["nets"])
+    return nets, cfg, state
+
+
+def _checkpoint_env(env: Any) -> Any:
+    try:
+        return env_to_plain(env)
+    except TypeError as exc:  # an env with parts a checkpoint cannot hold: resume resets it
+        log.warning("environment state not checkpointed (%s); resume will reset episodes", exc)
+        return None
+
+
+def _restore_env(state: dict[str, Any], expect: type, path: Path) -> Any | None:
+    """The checkpointed environment, or None when there is none or it no longer fits (a
+    checkpoint from before a change to the simulator's classes, or a version 1 checkpoint whose
+    environment is a pickle, never loaded): the run then goes on with freshly seeded episodes,
+    so the resume is no longer exact, but nothing learned is lost."""
+    tree = state.get("env")
+    if tree is None:
+        return None
+    if state["version"] == 1:
+        log.warning(
+            "%s is a version 1 checkpoint: its environment is a pickle, which is not loaded "
+            "(it could run code); resuming on fresh episodes",
+            path,
+        )
+        return None
+    try:
+        return env_from_plain(tree, expect)
+    except ValueError as exc:
+        log.warning("checkpointed environment not restored (%s); resuming on fresh episodes", exc)
+        return None
 
 
 # ---------------------------------------------------------------------------------- the env

@@ -70,7 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from uavfleet.train.ppo import CHECKPOINT_NAME, TrainError, load_checkpoint_file, train
+    from uavfleet.train.pipeline import CHECKPOINT_NAME, TrainError, load_checkpoint_file, train
 
     check_engine(args.engine, args.ray_address)
     out = Path(args.out)

@@ -30,8 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from uavfleet.onboard.runtime import CARD_NAME, POLICY_NAME
+    from uavfleet.train.checkpoint import CHECKPOINT_NAME, nets_from_checkpoint
     from uavfleet.train.export import export_policy
-    from uavfleet.train.ppo import CHECKPOINT_NAME, nets_from_checkpoint
 
     refuse_overwrite(args.out, (POLICY_NAME, CARD_NAME), args.force)
 

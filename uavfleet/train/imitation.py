@@ -34,7 +34,8 @@ from uavfleet.train.buffer import float_obs
 from uavfleet.train.networks import masked_logits
 
 if TYPE_CHECKING:
-    from uavfleet.train.ppo import Trainer
+    from uavfleet.train.agents import MultiAgentNets
+    from uavfleet.train.config import TrainConfig
 
 log = logging.getLogger(__name__)
 
@@ -85,19 +86,28 @@ def discounted_returns(
 
 
 class DaggerCollector:
-    """Flies the training env with the teacher or the student, labelling with the teacher."""
+    """Flies the training env with the teacher or the student, labelling with the teacher.
 
-    def __init__(self, trainer: Trainer, teacher: str) -> None:
-        self.trainer = trainer
-        env = trainer.env
+    ``env`` is the batched training env, ``nets`` the student (its actors), ``gen`` the torch
+    generator the student samples its actions with; ``cfg`` gives the seed and ``gamma``."""
+
+    def __init__(
+        self,
+        env: Any,
+        nets: MultiAgentNets,
+        teacher: str,
+        cfg: TrainConfig,
+        gen: torch.Generator,
+    ) -> None:
+        self.env, self.nets, self.gen, self.gamma = env, nets, gen, cfg.gamma
         self.teachers: list[Policy] = [make_baseline(teacher) for _ in range(env.num_envs)]
-        self.obs = env.reset(trainer.cfg.seed + 104_729)
+        self.obs = env.reset(cfg.seed + 104_729)
         self._episode = 0
         for b in range(env.num_envs):
             self._reset_teacher(b)
 
     def _reset_teacher(self, b: int) -> None:
-        self.teachers[b].reset(self.trainer.env.scenarios[b], self._episode)
+        self.teachers[b].reset(self.env.scenarios[b], self._episode)
         self._episode += 1
 
     def collect(
@@ -105,8 +115,7 @@ class DaggerCollector:
     ) -> Demonstrations:
         """Fly ``env_steps`` (rounded to whole batched steps); ``progress(done, total)`` is
         called every few steps."""
-        trainer = self.trainer
-        env, nets, gen = trainer.env, trainer.nets, trainer.gen
+        env, nets, gen = self.env, self.nets, self.gen
         steps = max(1, env_steps // env.num_envs)
         b_count, n = env.num_envs, env.num_agents
         obs_q = np.empty((steps, b_count, n, *env.obs_shape), dtype=np.uint8)
@@ -138,7 +147,7 @@ class DaggerCollector:
             self.obs = out.obs
             if progress is not None and (t % 8 == 7 or t == steps - 1):
                 progress(t + 1, steps)
-        returns = discounted_returns(rewards, dones, trainer.cfg.gamma)
+        returns = discounted_returns(rewards, dones, self.gamma)
         exploring = obs_q[:, :, :, _STATE].reshape(steps, b_count, n, -1).max(-1) < (
             _EXPLORING_MAX * OBS_FIXED_POINT
         )
@@ -152,25 +161,29 @@ class DaggerCollector:
 
 
 def fit(
-    trainer: Trainer,
+    nets: MultiAgentNets,
+    optimizer: torch.optim.Optimizer,
     data: Demonstrations,
+    cfg: TrainConfig,
+    rng: np.random.Generator,
+    *,
     epochs: int,
     vf_coef: float,
     progress: Progress | None = None,
 ) -> dict[str, float]:
-    """``epochs`` passes of cross-entropy (actor) plus value regression over ``data``;
-    ``progress(done, total)`` is called every few minibatches.
+    """``epochs`` passes of cross-entropy (actor) plus value regression over ``data`` in
+    minibatches of ``cfg.minibatch_size``, shuffled by ``rng``; ``progress(done, total)`` is
+    called every few minibatches.
 
     Rows are single agent-steps, fed through actor 0 (shared modes) or, per-agent networks,
     through every agent's actor (each learner imitates the same teacher)."""
-    nets, optimizer, cfg = trainer.nets, trainer.optimizer, trainer.cfg
     size = len(data)
     mb = cfg.minibatch_size
     loss_sum = acc_sum = v_sum = 0.0
     batches = 0
     total = epochs * (size // mb)
     for _epoch in range(epochs):
-        order = trainer.rng.permutation(size)
+        order = rng.permutation(size)
         for start in range(0, size - mb + 1, mb):
             idx = order[start : start + mb]
             obs = float_obs(torch.from_numpy(data.obs[idx]))
@@ -216,13 +229,21 @@ def fit(
 
 
 def imitate(
-    trainer: Trainer, on_event: Callable[[dict[str, Any]], None] | None = None
+    env: Any,
+    nets: MultiAgentNets,
+    optimizer: torch.optim.Optimizer,
+    cfg: TrainConfig,
+    *,
+    rng: np.random.Generator,
+    gen: torch.Generator,
+    on_event: Callable[[dict[str, Any]], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """The DAgger rounds of ``trainer.cfg``; returns one stats row per round.
+    """The DAgger rounds of ``cfg`` (teacher ``cfg.imitate_teacher``) on ``env``, training
+    ``nets`` with ``optimizer``; ``rng`` shuffles the minibatches, ``gen`` samples the student's
+    actions. Returns one stats row per round.
 
     ``on_event`` gets ``{"event": "collect" | "fit", "round", "done", "total"}`` every few
     steps (a round takes minutes) and ``{"event": "round", **row}`` at the end of each round."""
-    cfg = trainer.cfg
 
     def notify(event: str, rnd: int) -> Progress | None:
         if on_event is None:
@@ -231,14 +252,17 @@ def imitate(
             {"event": event, "round": rnd, "done": done, "total": total}
         )
 
-    collector = DaggerCollector(trainer, cfg.imitate_teacher)
+    collector = DaggerCollector(env, nets, cfg.imitate_teacher, cfg, gen)
     parts: list[Demonstrations] = []
     rows: list[dict[str, Any]] = []
     for rnd in range(cfg.imitate_rounds):
         part = collector.collect(cfg.imitate_steps, rnd > 0, notify("collect", rnd))
         parts.append(part)
         data = Demonstrations.concat(parts)
-        stats = fit(trainer, data, cfg.imitate_epochs, cfg.vf_coef, notify("fit", rnd))
+        stats = fit(
+            nets, optimizer, data, cfg, rng,
+            epochs=cfg.imitate_epochs, vf_coef=cfg.vf_coef, progress=notify("fit", rnd),
+        )  # fmt: skip
         row = {
             "round": rnd,
             "env_steps": part.env_steps,

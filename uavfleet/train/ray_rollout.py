@@ -14,7 +14,6 @@ optimizer and counters, and the actors start fresh episodes.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +22,8 @@ import torch
 from uavfleet.ray_cluster import ray_session
 from uavfleet.train.buffer import RolloutBuffer
 from uavfleet.train.config import ConfigError, TrainConfig, from_dict
-from uavfleet.train.ppo import RunResult, Trainer
+from uavfleet.train.pipeline import RunResult, train
+from uavfleet.train.ppo import Trainer
 
 #: Worker ``i`` seeds its environments and sampling with ``seed + WORKER_SEED_STRIDE * i``.
 WORKER_SEED_STRIDE = 1_000_003
@@ -59,7 +59,7 @@ class RolloutWorker:
 
     def __init__(self, config: dict[str, Any]) -> None:
         torch.set_num_threads(1)
-        self.trainer = Trainer(from_dict(config), Path("."))
+        self.trainer = Trainer(from_dict(config))
         self.trainer.reset_env()
 
     def collect(self, weights: dict[str, torch.Tensor]) -> dict[str, Any]:
@@ -112,18 +112,11 @@ def train_on_ray(
     *,
     workers: int = 2,
     address: str | None = None,
-    resume: bool = False,
-    command: str = "",
-    export: bool = True,
-    on_update: Callable[[dict[str, float]], None] | None = None,
-    on_imitation: Callable[[dict[str, Any]], None] | None = None,
+    **options: Any,
 ) -> RunResult:
-    """:func:`uavfleet.train.ppo.train`, its rollouts collected by ``workers`` Ray actors (on the
-    cluster at ``address``, or a local instance of ``workers`` CPUs)."""
+    """:func:`uavfleet.train.pipeline.train` (with its keyword ``options``), its rollouts
+    collected by ``workers`` Ray actors (on the cluster at ``address``, or a local instance of
+    ``workers`` CPUs)."""
     worker_configs(cfg, workers)  # a bad share is refused before Ray starts
     with ray_session(address, workers) as ray:
-        trainer = Trainer(cfg, out_dir, command=command)
-        trainer.collector = RayRollouts(ray, cfg, workers)
-        return trainer.run(
-            resume=resume, export=export, on_update=on_update, on_imitation=on_imitation
-        )
+        return train(cfg, out_dir, collector=RayRollouts(ray, cfg, workers), **options)

@@ -1,0 +1,146 @@
+"""The networks of one run, laid out per algorithm mode: who has an actor, who a critic.
+
+``networks.py`` builds one network (``make_actor``, ``make_critic``: every net of a run is made
+through them, whatever the architecture behind them); this module decides how many of them a
+run has and which agent's samples go through which, so the PPO loop, imitation, checkpoints and
+export see one module with one calling convention, ``obs [M, N, C, H, W]``:
+
+* ``ippo``: one actor and one critic per agent index (``share_experience``: every learner also
+  reads every agent's samples, see :meth:`MultiAgentNets.evaluate`);
+* ``shared``: one actor and one critic for all agents;
+* ``mappo``: shared (or per-agent) actors and one central critic on the global state;
+* ``shared_trunk``: instead of a critic network, a value head on each actor's last hidden layer.
+
+Its parameter names (``actors.0.conv.0.weight``, ...) are the keys of every checkpoint's
+``nets`` state dict, so they must not change.
+"""
+
+from __future__ import annotations
+
+from typing import Any, cast
+
+import torch
+from torch import nn
+
+from uavfleet.train.config import ConfigError, TrainConfig
+from uavfleet.train.networks import ConvNet, make_actor, make_critic, make_value_head
+
+
+class MultiAgentNets(nn.Module):
+    """The actors and critics of one run. ``obs`` is ``[M, N, C, H, W]`` throughout."""
+
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        obs_shape: tuple[int, int, int],
+        state_shape: tuple[int, int, int] | None,
+    ) -> None:
+        super().__init__()
+        n = cfg.num_agents
+        channels, h, w = obs_shape
+        sizes: dict[str, Any] = {
+            "conv_channels": tuple(cfg.conv_channels),
+            "conv_padding": cfg.conv_padding,
+            "hidden": tuple(cfg.hidden),
+            "pool_each": cfg.pool_each,
+        }
+        per_agent_actors = cfg.mode == "ippo" or (cfg.mode == "mappo" and not cfg.share_actor)
+        self.shared_trunk = cfg.shared_trunk
+        try:
+            self.actors = nn.ModuleList(
+                make_actor(channels, (h, w), **sizes) for _ in range(n if per_agent_actors else 1)
+            )
+            self.value_heads = nn.ModuleList()
+            self.critics = nn.ModuleList()
+            if cfg.shared_trunk:
+                self.value_heads.extend(
+                    make_value_head(cast(ConvNet, a).feature_size) for a in self.actors
+                )
+            elif cfg.mode == "mappo":
+                assert state_shape is not None
+                self.critics.append(
+                    make_critic(state_shape[0], (state_shape[1], state_shape[2]), out=n, **sizes)
+                )
+            else:
+                self.critics.extend(
+                    make_critic(channels, (h, w), **sizes)
+                    for _ in range(n if cfg.mode == "ippo" else 1)
+                )
+        except ValueError as exc:
+            raise ConfigError(f"networks for grid {h}x{w}: {exc}") from None
+        self.num_agents = n
+        self.central = cfg.mode == "mappo"
+        self.share_experience = cfg.share_experience
+        self.channels_last = cfg.channels_last
+        if cfg.channels_last:
+            self.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+
+    def _fmt(self, x: torch.Tensor) -> torch.Tensor:
+        if self.channels_last:
+            return x.contiguous(memory_format=torch.channels_last)
+        return x
+
+    def _run(self, net: nn.Module, x: torch.Tensor) -> torch.Tensor:
+        """``net`` on ``x [..., C, H, W]`` -> ``[..., out]``."""
+        lead = x.shape[:-3]
+        y: torch.Tensor = net(self._fmt(x.reshape(-1, *x.shape[-3:])))
+        return y.reshape(*lead, y.shape[-1])
+
+    def _both(
+        self, k: int, x: torch.Tensor, detach_trunk: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Logits and value of actor k with its value head (shared trunk), ``x [..., C, H, W]``;
+        ``detach_trunk``: the value loss trains the head only, not the actor's features."""
+        lead = x.shape[:-3]
+        actor = cast(ConvNet, self.actors[k])
+        f = actor.features(self._fmt(x.reshape(-1, *x.shape[-3:])))
+        logits = actor.out_layer()(f)
+        value = self.value_heads[k](f.detach() if detach_trunk else f)
+        return logits.reshape(*lead, -1), value.reshape(lead)
+
+    def logits(self, obs: torch.Tensor) -> torch.Tensor:
+        """Own-policy logits ``[M, N, 5]``: actor k on agent k (or the one actor on all)."""
+        if len(self.actors) == 1:
+            return self._run(self.actors[0], obs)
+        return torch.stack([self._run(a, obs[:, k]) for k, a in enumerate(self.actors)], dim=1)
+
+    def values(self, obs: torch.Tensor, state: torch.Tensor | None) -> torch.Tensor:
+        """Own-critic values ``[M, N]``."""
+        return self.logits_and_values(obs, state)[1]
+
+    def logits_and_values(
+        self, obs: torch.Tensor, state: torch.Tensor | None, detach_trunk: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Own-policy logits ``[M, N, 5]`` and own-critic values ``[M, N]``."""
+        if self.shared_trunk:
+            if len(self.actors) == 1:
+                return self._both(0, obs, detach_trunk)
+            pairs = [self._both(k, obs[:, k], detach_trunk) for k in range(len(self.actors))]
+            return torch.stack([p[0] for p in pairs], 1), torch.stack([p[1] for p in pairs], 1)
+        logits = self.logits(obs)
+        if self.central:
+            assert state is not None
+            return logits, self.critics[0](self._fmt(state))
+        if len(self.critics) == 1:
+            return logits, self._run(self.critics[0], obs).squeeze(-1)
+        values = torch.stack(
+            [self._run(c, obs[:, k]).squeeze(-1) for k, c in enumerate(self.critics)], dim=1
+        )
+        return logits, values
+
+    def evaluate(
+        self, obs: torch.Tensor, state: torch.Tensor | None, detach_trunk: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """What the update trains: ``logits [M, K, N, 5]`` and ``values [M, K, N]``.
+
+        K is 1 (each agent's sample trains its own learner) unless experience is shared, in which
+        case every learner k sees every agent's sample (K = N learners)."""
+        if not self.share_experience:
+            logits, values = self.logits_and_values(obs, state, detach_trunk)
+            return logits.unsqueeze(1), values.unsqueeze(1)
+        if self.shared_trunk:
+            pairs = [self._both(k, obs, detach_trunk) for k in range(len(self.actors))]
+            return torch.stack([p[0] for p in pairs], 1), torch.stack([p[1] for p in pairs], 1)
+        logits = torch.stack([self._run(a, obs) for a in self.actors], dim=1)
+        values = torch.stack([self._run(c, obs).squeeze(-1) for c in self.critics], dim=1)
+        return logits, values
