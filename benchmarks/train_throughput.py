@@ -1,6 +1,7 @@
 """End-to-end training throughput (agent-steps/s, updates included) and time to 95 % coverage.
 
     .venv/bin/python benchmarks/train_throughput.py                    # ~1 min: throughput only
+    .venv/bin/python benchmarks/train_throughput.py --preset lean      # the leaner learner
     .venv/bin/python benchmarks/train_throughput.py --minutes 20       # also time to 95 %
     .venv/bin/python benchmarks/train_throughput.py --metrics runs/paper-20x20/metrics.csv
     .venv/bin/python benchmarks/train_throughput.py --imitation --set pool_each=false  # DAgger
@@ -11,9 +12,13 @@ imitate_teacher=...``) and, after each round, evaluates the student as exported 
 is measured on the suite itself; the evaluation's own time is not counted as training time.
 
 Throughput: a few PPO updates of the given preset on its own env, timing rollout and update
-separately. Time to 95 %: trains for up to ``--minutes`` and reports the wall time at which the
-episode-weighted moving average (10 updates) of end-of-episode coverage first reaches 95 %;
+separately, in wall time and in the process's CPU time (agent-steps per CPU-s: steadier than
+wall time on a shared machine, since it leaves out the time other processes had the cores).
+Time to 95 %: trains for up to ``--minutes`` (a bounded run; ``--out DIR`` keeps its folder) and
+reports the wall time at which the episode-weighted moving average (10 updates) of
+end-of-episode coverage first reaches 95 %, or that it was not reached within the bound;
 ``--metrics`` reads that from an existing run's metrics.csv instead (e.g. the shipped policy's).
+Without either, the time to 95 % is not measured, and the output says so.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ import torch
 
 from uavfleet.train.config import build_config
 from uavfleet.train.metrics import read_metrics
+from uavfleet.train.networks import count_parameters
 from uavfleet.train.pipeline import run
 from uavfleet.train.plots import moving_average
 from uavfleet.train.ppo import Trainer
@@ -42,6 +48,7 @@ def throughput(preset: str, overrides: list[str], updates: int) -> None:
     trainer.collect()  # warm-up (allocations, first episodes)
     trainer.learn(0.0)
     t_roll = t_learn = 0.0
+    cpu0 = time.process_time()
     for _ in range(updates):
         t0 = time.perf_counter()
         trainer.collect()
@@ -50,15 +57,23 @@ def throughput(preset: str, overrides: list[str], updates: int) -> None:
         t2 = time.perf_counter()
         t_roll += t1 - t0
         t_learn += t2 - t1
+    cpu = time.process_time() - cpu0
     agent_steps = updates * cfg.num_envs * cfg.num_steps * cfg.num_agents
     total = t_roll + t_learn
+    params = count_parameters(trainer.nets.actors[0])
     print(
         f"preset {preset} {' '.join(overrides)}: grid {cfg.grid_shape}, {cfg.num_agents} UAVs, "
         f"B={cfg.num_envs}, T={cfg.num_steps}, mode {cfg.mode}, torch_threads={cfg.torch_threads}"
     )
     print(
+        f"  learner: {params:,} actor parameters (conv {list(cfg.conv_channels)}, hidden "
+        f"{list(cfg.hidden)}, pool_each={cfg.pool_each}), {cfg.update_epochs} epochs of "
+        f"minibatches of {cfg.minibatch_size}"
+    )
+    print(
         f"  end to end: {agent_steps / total:,.0f} agent-steps/s "
-        f"({agent_steps / cfg.num_agents / total:,.0f} env-steps/s) over {updates} updates"
+        f"({agent_steps / cfg.num_agents / total:,.0f} env-steps/s) over {updates} updates; "
+        f"{agent_steps / cpu:,.0f} agent-steps per CPU-s"
     )
     print(
         f"  rollout {agent_steps / t_roll:,.0f} agent-steps/s, update {100 * t_learn / total:.0f} %"
@@ -126,6 +141,33 @@ def imitation_to_suite(overrides: list[str], maps: int) -> None:
         )  # fmt: skip
 
 
+def bounded_run(
+    preset: str, overrides: list[str], minutes: float, out: str | None
+) -> list[dict[str, float]]:
+    """The metrics of a run of ``preset`` stopped after ``minutes`` of wall time."""
+    cfg = build_config(preset, None, ["checkpoint_every=100000", *overrides])
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = out or tmp
+        deadline = time.monotonic() + 60 * minutes
+
+        def on_update(row: dict[str, float]) -> None:
+            if time.monotonic() > deadline:
+                raise KeyboardInterrupt
+
+        try:
+            run(Trainer(cfg), folder, export=False, on_update=on_update)
+        except KeyboardInterrupt:
+            pass  # the time budget is spent
+        rows = read_metrics(f"{folder}/metrics.csv")
+    if rows:
+        last = rows[-1]
+        print(
+            f"bounded run of {minutes:g} min: {len(rows)} updates, {last['global_step']:,.0f} "
+            f"env-steps, {last['agent_steps'] / last['time/elapsed_s']:,.0f} agent-steps/s"
+        )
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="fast")
@@ -133,6 +175,7 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=4)
     parser.add_argument("--minutes", type=float, default=0.0, help="train this long for 95 %")
     parser.add_argument("--metrics", help="read time to 95 %% from this metrics.csv")
+    parser.add_argument("--out", help="keep the --minutes run's folder here")
     parser.add_argument("--imitation", action="store_true", help="time DAgger rounds instead")
     parser.add_argument("--maps", type=int, default=30, help="suite maps per evaluation")
     args = parser.parse_args()
@@ -149,20 +192,9 @@ def main() -> None:
         rows = read_metrics(args.metrics)
         print(f"run {args.metrics}: {len(rows)} updates")
     elif args.minutes > 0:
-        cfg = build_config(args.preset, None, ["checkpoint_every=100000", *args.set])
-        with tempfile.TemporaryDirectory() as tmp:
-            trainer = Trainer(cfg)
-            deadline = time.monotonic() + 60 * args.minutes
-
-            def on_update(row: dict[str, float]) -> None:
-                if time.monotonic() > deadline:
-                    raise KeyboardInterrupt
-
-            try:
-                run(trainer, tmp, export=False, on_update=on_update)
-            except KeyboardInterrupt:
-                pass  # the time budget is spent
-            rows = read_metrics(f"{tmp}/metrics.csv")
+        rows = bounded_run(args.preset, args.set, args.minutes, args.out)
+    else:
+        print("  time to 95 %: not measured (--minutes M trains up to M minutes to measure it)")
     if rows:
         for level in (0.90, 0.95, 0.99):
             hit = time_to(rows, level)

@@ -342,7 +342,18 @@ FAST: dict[str, Any] = {
     "torch_threads": 1,
 }
 
-PRESETS: dict[str, dict[str, Any]] = {"paper": PAPER, "fast": FAST}
+#: ``fast`` with a leaner learner, for the update's speed on a CPU (benchmarks/README.md):
+#: conv filters 8 then 16 (the first conv, at full resolution, is the update's largest cost),
+#: fully connected layers of 128 and 2 epochs per update: 70,165 actor parameters at 20x20
+#: against fast's 173,077.
+LEAN: dict[str, Any] = {
+    **FAST,
+    "conv_channels": [8, 16],
+    "hidden": [128, 128],
+    "update_epochs": 2,
+}
+
+PRESETS: dict[str, dict[str, Any]] = {"paper": PAPER, "fast": FAST, "lean": LEAN}
 
 
 # --------------------------------------------------------------------------- building configs

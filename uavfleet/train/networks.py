@@ -46,14 +46,17 @@ class ConvNet(nn.Module):
         h, w = grid_shape
         # pool_each: a 2x2 max pool after each conv (about 108 k parameters at 20x20 instead of
         # 333 k with the single pool of the paper's layout).
-        first: list[nn.Module] = [nn.MaxPool2d(2)] if pool_each else []
+        # A pool runs before its ReLU: max pooling and ReLU commute (ReLU is monotonic), so the
+        # outputs and gradients are bit for bit those of conv-ReLU-pool, with a quarter of the
+        # ReLU work (the update's third-largest cost). The conv layers keep their indices
+        # (conv.0, conv.3 or conv.2), which are the checkpoints' parameter names.
+        first: list[nn.Module] = [nn.MaxPool2d(2), nn.ReLU()] if pool_each else [nn.ReLU()]
         self.conv = nn.Sequential(
             _layer_init(nn.Conv2d(in_channels, c1, 3, padding=conv_padding)),
-            nn.ReLU(),
             *first,
             _layer_init(nn.Conv2d(c1, c2, 3, padding=conv_padding)),
-            nn.ReLU(),
             nn.MaxPool2d(2),
+            nn.ReLU(),
             nn.Flatten(),
         )
         try:

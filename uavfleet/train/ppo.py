@@ -139,7 +139,8 @@ class Trainer:
             if buf.states is not None:
                 assert self.next_state is not None
                 buf.states[step] = self.next_state
-            with torch.no_grad():
+            with torch.inference_mode():  # no autograd bookkeeping at all (a no_grad'ed forward
+                # still tracks versions); nothing made here is used by a backward pass
                 logits, values = self.nets.logits_and_values(
                     float_obs(self.next_obs), self.next_state
                 )
