@@ -21,20 +21,27 @@ def flight_policy() -> str:
     return str(SHIPPED) if (SHIPPED / "policy.pt").exists() else "baseline:greedy"
 
 
+def write_field(
+    path: Path, rows: int, cols: int, cell_size_m: float, obstacles: list[str] | None = None
+) -> Path:
+    """An origin-JSON area of ``rows x cols`` cells, base in the south-west corner."""
+    data = {
+        "version": 1,
+        "name": path.stem,
+        "origin": {"lat_deg": -35.36210, "lon_deg": 149.16420},
+        "cell_size_m": cell_size_m,
+        "rows": rows,
+        "cols": cols,
+        "heading_deg": 0,
+        "base": [rows - 1, 0],
+        "obstacles": obstacles or ["." * cols] * rows,
+    }
+    path.write_text(json.dumps(data))
+    return path
+
+
 @pytest.fixture
 def field_5x6(tmp_path: Path) -> Path:
     """5x6 cells of 10 m, one no-fly cell, base in the south-west corner: 29 cells to cover."""
-    data = {
-        "version": 1,
-        "name": "e2e-field",
-        "origin": {"lat_deg": -35.36210, "lon_deg": 149.16420},
-        "cell_size_m": 10,
-        "rows": 5,
-        "cols": 6,
-        "heading_deg": 0,
-        "base": [4, 0],
-        "obstacles": ["......", "......", "...#..", "......", "......"],
-    }
-    path = tmp_path / "field.json"
-    path.write_text(json.dumps(data))
-    return path
+    obstacles = ["......", "......", "...#..", "......", "......"]
+    return write_field(tmp_path / "field.json", 5, 6, 10, obstacles)

@@ -7,7 +7,6 @@ prefix and are removed by the fleet's stop, on failure too (checked at the end).
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
@@ -15,6 +14,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from tests.e2e.conftest import write_field
 from uavfleet.demo.fleet import DemoConfig, parse_faults, run_demo
 from uavfleet.fusion.store import MapStore
 from uavfleet.onboard.flightlog import read_flight_log
@@ -43,20 +43,7 @@ CUT_WALL_S = 20.0
 
 @pytest.fixture
 def field_40x40(tmp_path):
-    area = {
-        "version": 1,
-        "name": "field-40x40",
-        "origin": {"lat_deg": -35.36210, "lon_deg": 149.16420},
-        "cell_size_m": 4,
-        "rows": 40,
-        "cols": 40,
-        "heading_deg": 0,
-        "base": [39, 0],
-        "obstacles": ["." * 40] * 40,
-    }
-    path = tmp_path / "field-40x40.json"
-    path.write_text(json.dumps(area))
-    return path
+    return write_field(tmp_path / "field-40x40.json", 40, 40, 4)
 
 
 def _stored_map(out, name, mission):

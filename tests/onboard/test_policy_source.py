@@ -1,10 +1,10 @@
 """``--policy``: a folder, a packaged policy by name, or a baseline."""
 
-import json
 from pathlib import Path
 
 import pytest
 
+from tests.e2e.conftest import write_field
 from uavfleet import policies
 from uavfleet.core import UavfleetError
 from uavfleet.core.card import PolicyError
@@ -44,30 +44,14 @@ def test_an_unknown_policy_names_the_packaged_ones(tmp_path, monkeypatch):
         load_policy("paper-30x30")
 
 
-def _area_file(path: Path, rows: int, cols: int) -> Path:
-    area = {
-        "version": 1,
-        "name": f"field-{rows}x{cols}",
-        "origin": {"lat_deg": -35.36210, "lon_deg": 149.16420},
-        "cell_size_m": 5,
-        "rows": rows,
-        "cols": cols,
-        "heading_deg": 0,
-        "base": [rows - 1, 0],
-        "obstacles": ["." * cols] * rows,
-    }
-    path.write_text(json.dumps(area))
-    return path
-
-
 def test_a_size_agnostic_policy_flies_each_area_on_its_own_grid_within_its_limits(tmp_path):
     from uavfleet.onboard.runner import prepare_grid
 
     loaded = load_policy("coverage")
     assert loaded.grid_shape is None and loaded.limits is not None
-    _, grid = prepare_grid(str(_area_file(tmp_path / "a.json", 33, 47)), loaded, 5)
+    _, grid = prepare_grid(str(write_field(tmp_path / "a.json", 33, 47, 5)), loaded, 5)
     assert grid.grid_shape == (33, 47)  # no padding to a training grid
     with pytest.raises(PolicyError, match=r"^policy coverage: the area's grid 65x20 is outside"):
-        prepare_grid(str(_area_file(tmp_path / "b.json", 65, 20)), loaded, 3)
+        prepare_grid(str(write_field(tmp_path / "b.json", 65, 20, 5)), loaded, 3)
     with pytest.raises(PolicyError, match=r"a fleet of 9 UAVs is outside the 1\.\.8"):
-        prepare_grid(str(_area_file(tmp_path / "c.json", 20, 20)), loaded, 9)
+        prepare_grid(str(write_field(tmp_path / "c.json", 20, 20, 5)), loaded, 9)
