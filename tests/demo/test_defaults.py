@@ -14,4 +14,4 @@ def test_the_default_area_is_package_data_with_the_example_bytes():
 
 
 def test_the_default_policy_is_a_packaged_name():
-    assert DemoConfig().policy == "paper-20x20" and DemoConfig().area == DEFAULT_AREA
+    assert DemoConfig().policy == "coverage" and DemoConfig().area == DEFAULT_AREA

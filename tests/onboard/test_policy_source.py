@@ -27,7 +27,8 @@ def test_the_shipped_policy_is_packaged_with_the_source_bytes():
 def test_a_packaged_policy_loads_by_name(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # no folder called paper-20x20 here
     loaded = load_policy(policies.DEFAULT)
-    assert loaded.kind == "torchscript" and loaded.grid_shape == (20, 20)
+    assert loaded.kind == "torchscript" and loaded.limits is not None  # size-agnostic
+    assert load_policy("paper-20x20").grid_shape == (20, 20)  # older policies by their names
 
 
 def test_an_existing_folder_wins_over_a_packaged_name(tmp_path, monkeypatch):

@@ -113,6 +113,8 @@ class Agent:
         self._launch: Cell | None = None
         self._lost_at = 0.0
         self._return_waits = 0
+        self._hop_s = 0.0
+        """How long the last hop took: a WAIT lasts that long."""
 
     @property
     def phase(self) -> FlightPhase:
@@ -255,7 +257,9 @@ class Agent:
         if not decision.moves:
             self._return_waits += returning
             self.summary.waits += 1
-            await self._pause(self.fs.wait_s)
+            # A WAIT is one step, as in the simulator: as long as a hop takes, so teammates
+            # move on meanwhile (a policy that waits for one to pass sees it pass).
+            await self._pause(max(self.fs.wait_s, self._hop_s))
             return
         target = decision.target
         if target != self.grid.base and not await self.nav.claim(target, override=override):
@@ -265,10 +269,12 @@ class Agent:
         self._return_waits = 0
         self.target = target
         self._publish()
+        started = time.monotonic()
         _, arrived = await self.inbox.race(
             self._fly_to(target), self._on_event, self._left(self.phase)
         )
         if arrived:
+            self._hop_s = time.monotonic() - started
             await self._arrive(target)
             self.summary.moves += 1
 

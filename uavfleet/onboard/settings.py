@@ -28,7 +28,8 @@ class FlightSettings:
     link_lost_abort_s: float = 120.0
     """Silence after which the agent gives up and leaves the vehicle to its failsafe."""
     wait_s: float = 0.5
-    """Pause after a WAIT decision or a refused claim."""
+    """Pause after a refused claim, and the least a WAIT decision lasts (it lasts as long as the
+    last hop took: one step, as in the simulator)."""
     claim_settle_s: float = 0.02
     """Pause between claiming a cell and flying there, to detect a simultaneous claim."""
     return_wait_limit: int = 6

@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 
 #: The policy ``uavfleet demo`` flies unless told otherwise.
-DEFAULT = "paper-20x20"
+DEFAULT = "coverage"
 
 
 def _root() -> Path:
