@@ -68,7 +68,10 @@ def _same(got: float, want: float) -> bool:
 def _assert_pinned(got: dict[str, Any], want: dict[str, Any]) -> None:
     assert len(got["rows"]) == len(want["rows"]) == 3
     for i, (g, w) in enumerate(zip(got["rows"], want["rows"], strict=True)):
-        assert set(g) == set(w)
+        # A column added since the pins were written (a feature these runs do not use) must
+        # be empty in them; every pinned column must still be there.
+        assert set(w) <= set(g)
+        assert all(g[k] is None or math.isnan(g[k]) for k in set(g) - set(w)), g
         moved = {k: (g[k], w[k]) for k in w if not _same(g[k], w[k])}
         assert not moved, f"update {i + 1}: {moved}"
     assert list(got["weights"]) == list(want["weights"])

@@ -144,8 +144,10 @@ def robustness_md(summaries: list[Summary], conditions: list[Condition]) -> str:
         [
             "## Robustness",
             "",
-            "Median makespan / lower bound over fully covered episodes (share of episodes fully "
-            "covered in brackets; with a lost UAV also the median over the survivors' bound). "
+            "Median makespan / lower bound over all episodes, one not fully covered counting as "
+            "a failure behind every finish ('—' when the median episode failed; share of "
+            "episodes fully covered in brackets; with a lost UAV also the median over the "
+            "survivors' bound). "
             "declared: every obstacle known, nobody lost, one shared map; hidden: every "
             "obstacle hidden until sensed; lost: one UAV lost at a seeded step in 10-60 % of "
             "the lower bound; comm: per-agent maps, 10 % delta loss, 2 steps of delay; all: "

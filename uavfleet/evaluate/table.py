@@ -28,12 +28,17 @@ class Summary:
     overlap: float
     """Mean overlap, 0..1."""
     makespan_median: float | None
+    """Median makespan over all episodes, an episode not fully covered counting as a failure
+    (worse than any finish); None when the median episode failed."""
     makespan_mean: float | None
+    """Mean makespan over the fully covered episodes only (a failure has no makespan to add)."""
     ratio_median: float | None
-    """Median makespan / lower bound over fully covered episodes."""
+    """Median makespan / lower bound, failures counted as in ``makespan_median``."""
     ratio_mean: float | None
+    """Mean makespan / lower bound over the fully covered episodes only."""
     survivor_ratio_median: float | None
-    """Median makespan / the survivors' lower bound (= ratio_median when nobody is lost)."""
+    """Median makespan / the survivors' lower bound (= ratio_median when nobody is lost),
+    failures counted as in ``makespan_median``."""
     full: float
     """Share of episodes fully covered."""
     returned: float
@@ -48,6 +53,16 @@ class Summary:
 
 def _stat(values: Sequence[float], fn: Any) -> float | None:
     return float(fn(values)) if values else None
+
+
+def median_with_failures(finished: Sequence[float], failures: int) -> float | None:
+    """The median over every episode, a failed one ranking behind every finish: a method that
+    leaves maps uncovered cannot improve its median by dropping them. None when the median
+    itself is a failure (or there are no episodes)."""
+    if not finished and not failures:
+        return None
+    median = float(np.median([*finished, *([math.inf] * failures)]))
+    return None if math.isinf(median) else median
 
 
 Conditions = tuple[str, float, int, float, float, int, int]
@@ -82,6 +97,7 @@ def summarize(rows: Iterable[dict[str, Any]]) -> list[Summary]:
             for r in done
             if r["makespan_ratio"] is not None
         ]
+        failed = len(items) - len(done)
         wrapped = [r for r in items if r.get("fallback_decisions") is not None]
         decisions = sum(int(r["decisions"] or 0) for r in wrapped)
         out.append(
@@ -97,11 +113,11 @@ def summarize(rows: Iterable[dict[str, Any]]) -> list[Summary]:
                 episodes=len(items),
                 coverage=float(np.mean([r["coverage"] for r in items])),
                 overlap=float(np.mean([r["overlap"] for r in items])),
-                makespan_median=_stat(spans, np.median),
+                makespan_median=median_with_failures(spans, failed),
                 makespan_mean=_stat(spans, np.mean),
-                ratio_median=_stat(ratios, np.median),
+                ratio_median=median_with_failures(ratios, failed),
                 ratio_mean=_stat(ratios, np.mean),
-                survivor_ratio_median=_stat(survivor, np.median),
+                survivor_ratio_median=median_with_failures(survivor, failed),
                 full=len(done) / len(items),
                 returned=float(np.mean([bool(r["all_returned"]) for r in items])),
                 illegal_mean=float(np.mean([r["illegal_moves"] for r in items])),
@@ -202,13 +218,14 @@ def render_table_md(
     for cond, items in by_cond.items():
         out += [f"## {cond}", "", markdown_table(items), ""]
     out += [
-        "Coverage and overlap are means over all episodes. Makespan (steps until every free "
-        "cell is covered) and makespan / lower bound (LB = ceil((F - N) / N) for F free cells "
-        "and N UAVs) are over the fully covered episodes only; the share of those is "
-        "'Fully covered %'. Return success: every surviving UAV back at the base within the "
-        "budget. Illegal moves: mean per episode, the simulator's own RTL included. With lost "
-        "UAVs, the survivor LB is the least makespan given the loss steps (each UAV adds at "
-        "most one new cell a step, a lost one only before its loss).",
+        "Coverage and overlap are means over all episodes. Makespan is the steps until every free"
+        " cell is covered, LB = ceil((F - N) / N) for F free cells and N UAVs. Medians are over "
+        "all episodes, an episode not fully covered counting as a failure that ranks behind every"
+        " finish ('—' when the median episode failed); means are over the fully covered episodes "
+        "only, whose share is 'Fully covered %'. Return success: every surviving UAV back at the "
+        "base within the budget. Illegal moves: mean per episode, the simulator's own RTL "
+        "included. With lost UAVs, the survivor LB is the least makespan given the loss steps "
+        "(each UAV adds at most one new cell a step, a lost one only before its loss).",
         "",
     ]
     return "\n".join(out)

@@ -55,6 +55,7 @@ class RolloutBuffer:
     rewards: torch.Tensor  # float32 [T, B, N]
     dones: torch.Tensor  # float32 [T, B, 1] (episode ended after step t)
     states: torch.Tensor | None  # float32 [T, B, C_s, H, W] for a central critic, else None
+    labels: torch.Tensor | None = None  # int64 [T, B, N] a teacher's choices (-1: none), or None
 
     @classmethod
     def allocate(
@@ -66,6 +67,7 @@ class RolloutBuffer:
         state_shape: tuple[int, ...] | None,
         num_actions: int,
         obs_dtype: torch.dtype = torch.float32,
+        labels: bool = False,
     ) -> RolloutBuffer:
         t, b, n = num_steps, num_envs, num_agents
         return cls(
@@ -77,4 +79,5 @@ class RolloutBuffer:
             rewards=torch.zeros((t, b, n)),
             dones=torch.zeros((t, b, 1)),
             states=None if state_shape is None else torch.zeros((t, b, *state_shape)),
+            labels=torch.full((t, b, n), -1, dtype=torch.int64) if labels else None,
         )

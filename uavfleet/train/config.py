@@ -79,6 +79,16 @@ class TrainConfig:
     critic_warmup_updates: int = 0
     """the first updates train only the critic (a shared trunk detached), so that a policy
     inherited from imitation or init_from is not undone by advantages of an unfitted critic"""
+    actor_lr_scale: float = 1.0
+    """the actors' learning rate as a share of learning_rate (the critic's): fine-tuning an
+    imitated actor wants it far lower than a critic that still has to fit (PIRLNav: 0.06)"""
+    kickstart_teacher: str = ""
+    """baseline that labels every state the student visits during PPO ('' for none): a
+    cross-entropy to its choice joins the PPO loss (kickstarting, Schmitt et al. 2018)"""
+    kickstart_coef: float = 1.0
+    """weight of that cross-entropy at the start of PPO"""
+    kickstart_until: float = 0.5
+    """share of the PPO run over which the weight decays linearly to 0"""
 
     # --- imitation before PPO (DAgger, see docs/training.md)
     imitate_teacher: str = ""
@@ -305,6 +315,12 @@ def _validate(cfg: TrainConfig) -> None:
         raise bad("share_experience", "only applies to mode = 'ippo' (shared modes pool anyway)")
     if cfg.critic_warmup_updates < 0:
         raise bad("critic_warmup_updates", "must be >= 0")
+    if not 0.0 < cfg.actor_lr_scale <= 1.0:
+        raise bad("actor_lr_scale", "must be in (0, 1]")
+    if cfg.kickstart_coef < 0.0:
+        raise bad("kickstart_coef", "must be >= 0")
+    if not 0.0 < cfg.kickstart_until <= 1.0:
+        raise bad("kickstart_until", "must be in (0, 1]")
     for key in ("imitate_rounds", "imitate_steps", "imitate_epochs"):
         if getattr(cfg, key) < 1:
             raise bad(key, "must be at least 1")
@@ -313,6 +329,11 @@ def _validate(cfg: TrainConfig) -> None:
 
         if cfg.imitate_teacher not in BASELINE_NAMES:
             raise bad("imitate_teacher", f"must be '' or one of {', '.join(BASELINE_NAMES)}")
+    if cfg.kickstart_teacher:
+        from uavfleet.baselines import BASELINE_NAMES
+
+        if cfg.kickstart_teacher not in BASELINE_NAMES:
+            raise bad("kickstart_teacher", f"must be '' or one of {', '.join(BASELINE_NAMES)}")
     if not all(isinstance(v, int | float) for v in dict(cfg.rewards).values()):
         raise bad("rewards", "values must be numbers")
 

@@ -8,7 +8,8 @@ instead of only from the states a perfect teacher visits. The value head (or cri
 discounted return of the flown episodes at the same time, so PPO starts with a critic that fits
 the policy it inherits.
 
-Samples of UAVs that are no longer exploring carry no label: the simulator flies them home.
+Samples of UAVs that are no longer exploring carry no label: the simulator flies them home
+(the teacher itself is ``uavfleet.train.teacher``).
 Observations are stored as ``uint8`` multiples of 1/12, which is exact for every channel value
 (0/1 maps, visits in quarters, phases in thirds) and a quarter of the float32 memory.
 """
@@ -28,10 +29,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from uavfleet.baselines import make_baseline
-from uavfleet.core import OBS_CHANNELS, OBS_FIXED_POINT, PHASE_VALUES, Phase, Policy, decode_fixed
+from uavfleet.core import OBS_FIXED_POINT, decode_fixed
 from uavfleet.train.buffer import float_obs
 from uavfleet.train.networks import masked_logits
+from uavfleet.train.teacher import Teacher, exploring
 
 if TYPE_CHECKING:
     from uavfleet.train.agents import MultiAgentNets
@@ -41,10 +42,6 @@ log = logging.getLogger(__name__)
 
 #: ``progress(done, total)`` of a long step (a collection, a fit).
 Progress = Callable[[int, int], None]
-
-_STATE = OBS_CHANNELS.index("state")
-#: A UAV is exploring when its state channel peaks at the exploring value (1/3).
-_EXPLORING_MAX = float(PHASE_VALUES[Phase.EXPLORING] + PHASE_VALUES[Phase.RETURNING]) / 2
 
 
 @dataclass
@@ -100,15 +97,9 @@ class DaggerCollector:
         gen: torch.Generator,
     ) -> None:
         self.env, self.nets, self.gen, self.gamma = env, nets, gen, cfg.gamma
-        self.teachers: list[Policy] = [make_baseline(teacher) for _ in range(env.num_envs)]
+        self.teacher = Teacher(teacher, env.num_envs)
         self.obs = env.reset(cfg.seed + 104_729)
-        self._episode = 0
-        for b in range(env.num_envs):
-            self._reset_teacher(b)
-
-    def _reset_teacher(self, b: int) -> None:
-        self.teachers[b].reset(self.env.scenarios[b], self._episode)
-        self._episode += 1
+        self.teacher.start(env.scenarios)
 
     def collect(
         self, env_steps: int, student_flies: bool, progress: Progress | None = None
@@ -130,7 +121,7 @@ class DaggerCollector:
             mask = env.action_masks()
             obs_q[t] = self.obs if fixed else np.rint(obs * OBS_FIXED_POINT)
             masks[t] = mask
-            labels[t] = np.stack([self.teachers[b].act(obs[b], mask[b]) for b in range(b_count)])
+            labels[t] = self.teacher.actions(obs, mask)
             if student_flies:
                 with torch.no_grad():
                     logits = nets.logits(torch.from_numpy(obs))
@@ -142,20 +133,17 @@ class DaggerCollector:
             out = env.step(actions)
             rewards[t] = out.rewards
             dones[t] = np.asarray(out.terminated) | np.asarray(out.truncated)
-            for b in np.flatnonzero(dones[t]):
-                self._reset_teacher(int(b))
+            self.teacher.episodes_ended(dones[t], env.scenarios)
             self.obs = out.obs
             if progress is not None and (t % 8 == 7 or t == steps - 1):
                 progress(t + 1, steps)
         returns = discounted_returns(rewards, dones, self.gamma)
-        exploring = obs_q[:, :, :, _STATE].reshape(steps, b_count, n, -1).max(-1) < (
-            _EXPLORING_MAX * OBS_FIXED_POINT
-        )
+        labelled = exploring(obs_q)
         return Demonstrations(
-            obs_q[exploring],
-            masks[exploring],
-            labels[exploring],
-            returns[exploring],
+            obs_q[labelled],
+            masks[labelled],
+            labels[labelled],
+            returns[labelled],
             steps * b_count,
         )
 

@@ -34,6 +34,8 @@ COLUMNS: tuple[str, ...] = (
     "losses/approx_kl",
     "losses/clipfrac",
     "losses/explained_variance",
+    "charts/kickstart_coef",
+    "losses/kickstart",
 )
 
 

@@ -35,12 +35,22 @@ from uavfleet.train.checkpoint import load_init
 from uavfleet.train.config import ConfigError, TrainConfig
 from uavfleet.train.metrics import episode_summary
 from uavfleet.train.networks import masked_logits
+from uavfleet.train.teacher import NO_LABEL, Teacher
 
 __all__ = ["Trainer"]
 
 
 def _log_probs(logits: torch.Tensor, masks: torch.Tensor) -> torch.Tensor:
     return F.log_softmax(masked_logits(logits, masks), dim=-1)
+
+
+def _teacher_cross_entropy(logp_all: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """Mean cross-entropy to the teacher's choice, ``logp_all [M, K, N, 5]`` and ``labels
+    [M, N]``, over the labelled samples only (a UAV no longer exploring has none)."""
+    labelled = (labels != NO_LABEL).unsqueeze(1).expand(logp_all.shape[:3])
+    target = labels.clamp(min=0).unsqueeze(1).expand(logp_all.shape[:3])
+    nll = -logp_all.gather(-1, target.unsqueeze(-1)).squeeze(-1)
+    return (nll * labelled).sum() / labelled.sum().clamp(min=1)
 
 
 class Trainer:
@@ -70,8 +80,12 @@ class Trainer:
         # ---- networks and optimizer
         self.nets = MultiAgentNets(cfg, self.obs_shape, self.state_shape)  # type: ignore[arg-type]
         self.optimizer = torch.optim.Adam(
-            self.nets.parameters(), lr=cfg.learning_rate, eps=1e-5, weight_decay=cfg.weight_decay
+            self._param_groups(), lr=cfg.learning_rate, eps=1e-5, weight_decay=cfg.weight_decay
         )
+        self.teacher = (
+            Teacher(cfg.kickstart_teacher, env.num_envs) if cfg.kickstart_teacher else None
+        )
+        """labels every state the student visits, for the kickstarting term"""
         self.init_steps = 0
         """env steps and seconds of the run ``init_from`` started from (they count in the card)"""
         self.init_wall_s = 0.0
@@ -96,6 +110,19 @@ class Trainer:
         """rollouts collected elsewhere (``uavfleet.train.ray_rollout``) instead of by
         :meth:`collect`; it fills :attr:`buffer`, ``next_*`` and ``global_step`` the same way"""
 
+    def _param_groups(self) -> list[dict[str, Any]]:
+        """One group, or with ``actor_lr_scale`` the actors apart from the critics and value
+        heads; each group's ``lr_scale`` multiplies the run's learning rate."""
+        if self.cfg.actor_lr_scale == 1.0:
+            return [{"params": list(self.nets.parameters()), "lr_scale": 1.0}]
+        actor = [p for a in self.nets.actors for p in a.parameters()]
+        ids = {id(p) for p in actor}
+        critic = [p for p in self.nets.parameters() if id(p) not in ids]
+        return [
+            {"params": actor, "lr_scale": self.cfg.actor_lr_scale},
+            {"params": critic, "lr_scale": 1.0},
+        ]
+
     def allocate_buffer(self) -> RolloutBuffer:
         """A rollout buffer holding observations in the env's own dtype (uint8 encoding: a
         quarter of the float32 memory; decoded per minibatch)."""
@@ -108,6 +135,7 @@ class Trainer:
             self.state_shape,
             NUM_ACTIONS,
             obs_dtype=torch.uint8 if dtype == np.uint8 else torch.float32,
+            labels=self.teacher is not None,
         )
 
     # ------------------------------------------------------------------ env plumbing
@@ -124,6 +152,8 @@ class Trainer:
     def reset_env(self, seed: int | None = None) -> None:
         """Fresh episodes in every environment (seeded by ``cfg.seed`` unless told)."""
         self._observe(self.env.reset(self.cfg.seed if seed is None else seed))
+        if self.teacher is not None:
+            self.teacher.started = False  # restarted on the new episodes by the next collect
 
     # ------------------------------------------------------------------ ALGO LOGIC: rollout
 
@@ -133,9 +163,16 @@ class Trainer:
         episodes: list[Any] = []
         coverage = 0.0
         assert self.next_obs is not None and self.next_masks is not None
+        teacher = self.teacher
+        if teacher is not None and not teacher.started:
+            teacher.start(self.env.scenarios)
         for step in range(cfg.num_steps):
             buf.obs[step] = self.next_obs
             buf.masks[step] = self.next_masks
+            if teacher is not None:
+                assert buf.labels is not None
+                obs_f = float_obs(self.next_obs).numpy()
+                buf.labels[step] = torch.from_numpy(teacher.labels(obs_f, self.next_masks.numpy()))
             if buf.states is not None:
                 assert self.next_state is not None
                 buf.states[step] = self.next_state
@@ -156,6 +193,8 @@ class Trainer:
             buf.rewards[step] = torch.from_numpy(np.asarray(out.rewards, dtype=np.float32))
             done = np.asarray(out.terminated) | np.asarray(out.truncated)
             buf.dones[step] = torch.from_numpy(done.astype(np.float32)).unsqueeze(-1)
+            if teacher is not None:
+                teacher.episodes_ended(done, self.env.scenarios)
             episodes.extend(out.episodes)
             coverage = float(np.mean(out.coverage))
             self._observe(out.obs)
@@ -169,7 +208,11 @@ class Trainer:
         cfg, buf, nets = self.cfg, self.buffer, self.nets
         lr = cfg.learning_rate * (1.0 - frac_done) if cfg.anneal_lr else cfg.learning_rate
         for group in self.optimizer.param_groups:
-            group["lr"] = lr
+            group["lr"] = lr * group.get("lr_scale", 1.0)
+        # kickstarting: the teacher's weight decays linearly to 0 at kickstart_until
+        kick_coef = 0.0
+        if self.teacher is not None:
+            kick_coef = cfg.kickstart_coef * max(0.0, 1.0 - frac_done / cfg.kickstart_until)
         ent_coef = cfg.ent_coef
         if cfg.ent_coef_final is not None:
             ent_coef = cfg.ent_coef + (cfg.ent_coef_final - cfg.ent_coef) * frac_done
@@ -186,6 +229,7 @@ class Trainer:
         b_states = None if buf.states is None else buf.states.reshape(-1, *buf.states.shape[2:])
         b_masks = buf.masks.reshape(-1, n, NUM_ACTIONS)
         b_actions = buf.actions.reshape(-1, n)
+        b_labels = None if buf.labels is None else buf.labels.reshape(-1, n)
         b_advantages = advantages.reshape(-1, 1, n)
         b_returns = returns.reshape(-1, 1, n)
         size = b_obs.shape[0]
@@ -210,7 +254,7 @@ class Trainer:
         warmup = self.update < cfg.critic_warmup_updates
         mb_envsteps = max(1, cfg.minibatch_size // n)
         clipfracs: list[float] = []
-        stats = {"pg": 0.0, "v": 0.0, "ent": 0.0, "kl": 0.0, "old_kl": 0.0}
+        stats = {"pg": 0.0, "v": 0.0, "ent": 0.0, "kl": 0.0, "old_kl": 0.0, "kick": 0.0}
         steps_done = 0
         for _epoch in range(cfg.update_epochs):
             order = torch.from_numpy(self.rng.permutation(size))
@@ -259,6 +303,11 @@ class Trainer:
                 loss = v_loss * cfg.vf_coef
                 if not warmup:
                     loss = loss + pg_loss - ent_coef * entropy_loss
+                if b_labels is not None:
+                    kick = _teacher_cross_entropy(logp_all, b_labels[mb_inds])
+                    stats["kick"] += kick.item()
+                    if not warmup and kick_coef > 0.0:
+                        loss = loss + kick_coef * kick
 
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()  # type: ignore[no-untyped-call]
@@ -288,6 +337,11 @@ class Trainer:
             "losses/approx_kl": stats["kl"] / k,
             "losses/clipfrac": float(np.mean(clipfracs)) if clipfracs else 0.0,
             "losses/explained_variance": explained_var,
+            **(
+                {"charts/kickstart_coef": kick_coef, "losses/kickstart": stats["kick"] / k}
+                if self.teacher is not None
+                else {}
+            ),
         }
 
     # ------------------------------------------------------------------ the loop
@@ -304,6 +358,8 @@ class Trainer:
             if frac_done >= 1.0:
                 return
             t0 = time.monotonic()
+            if self.collector is not None and self.teacher is not None:
+                raise ConfigError("kickstart_teacher: the teacher labels local rollouts only")
             episodes, live_coverage = (self.collector or Trainer.collect)(self)
             losses = self.learn(frac_done)
             self.update += 1

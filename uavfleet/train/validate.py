@@ -36,6 +36,7 @@ def run_policy(
     """One episode per scenario with ``runtime.act`` (its card's decision); summary figures."""
     import sim
     from uavfleet.evaluate.runner import fly_episodes
+    from uavfleet.evaluate.table import median_with_failures
 
     grid = runtime.grid_shape
     padded = [s.padded(*grid) for s in scenarios]
@@ -45,11 +46,12 @@ def run_policy(
     eps = fly_episodes(env, [runtime] * len(padded), obs)
     cov = np.array([e.coverage for e in eps])
     ratios = [e.makespan / e.lower_bound for e in eps if e.makespan is not None]
+    median = median_with_failures(ratios, len(eps) - len(ratios))
     return {
         "maps": len(eps),
         "coverage_mean": float(cov.mean()),
         "full_coverage_rate": float((cov >= 1.0).mean()),
-        "makespan_ratio_median": float(np.median(ratios)) if ratios else float("nan"),
+        "makespan_ratio_median": float("nan") if median is None else median,
         "overlap_mean": float(np.mean([e.overlap for e in eps])),
     }
 
