@@ -17,14 +17,13 @@ import os
 import shutil
 import signal
 import socket
-import subprocess
 import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -35,85 +34,11 @@ from uavfleet.core.ports import free_ports
 from uavfleet.demo import faults as fault_language
 from uavfleet.demo.errors import DemoError
 from uavfleet.demo.faults import Fault, parse_faults
+from uavfleet.demo.procs import Proc, wait_for_line
 
 #: Package data (a link to examples/areas/ in the repository), so an installed wheel finds it.
 DEFAULT_AREA = Path(str(resources.files("uavfleet.demo") / "areas" / "demo-field.json"))
 MAX_UAVS = 16
-
-
-# ----------------------------------------------------------------------------- processes
-
-
-@dataclass
-class Proc:
-    """One child process, its command line and its log file."""
-
-    name: str
-    argv: list[str]
-    log_path: Path
-    env: dict[str, str]
-    popen: subprocess.Popen[bytes] | None = None
-    _log: IO[bytes] | None = field(default=None, repr=False)
-    _offset: int = 0
-
-    def start(self) -> None:
-        # Appended: a restarted child keeps its predecessor's output above its own.
-        self._offset = self.log_path.stat().st_size if self.log_path.exists() else 0
-        self._log = self.log_path.open("ab")
-        self.popen = subprocess.Popen(
-            self.argv,
-            stdin=subprocess.DEVNULL,
-            stdout=self._log,
-            stderr=subprocess.STDOUT,
-            env=self.env,
-        )
-
-    @property
-    def running(self) -> bool:
-        return self.popen is not None and self.popen.poll() is None
-
-    @property
-    def returncode(self) -> int | None:
-        return None if self.popen is None else self.popen.poll()
-
-    def kill(self) -> None:
-        if self.running and self.popen is not None:
-            self.popen.kill()
-            self.popen.wait(timeout=10)
-
-    def stop(self, timeout_s: float = 5.0) -> None:
-        """SIGTERM, wait, then SIGKILL."""
-        if self.popen is not None and self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGTERM)
-            try:
-                self.popen.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(timeout=timeout_s)
-        if self._log is not None:
-            self._log.close()
-            self._log = None
-
-    def log_text(self, *, own: bool = False) -> str:
-        """The log file (``own``: only what this start of the process wrote)."""
-        try:
-            with self.log_path.open("rb") as f:
-                f.seek(self._offset if own else 0)
-                return f.read().decode(errors="replace")
-        except OSError:
-            return ""
-
-
-def _wait_for_line(proc: Proc, needle: str, timeout_s: float) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if needle in proc.log_text(own=True):
-            return
-        if not proc.running:
-            tail = proc.log_text(own=True).strip().splitlines()[-3:]
-            raise DemoError(f"{proc.name} exited at start: {' | '.join(tail) or 'no output'}")
-        time.sleep(0.05)
-    raise DemoError(f"{proc.name} did not report {needle!r} within {timeout_s:g} s")
 
 
 # ----------------------------------------------------------------------------- the fleet
@@ -292,7 +217,7 @@ class Fleet:
         for d in self.daemons:
             d.start()
         for d in self.daemons:
-            _wait_for_line(d, "mesh daemon ready", 30.0)
+            wait_for_line(d, "mesh daemon ready", 30.0)
         for a in self.agents:
             a.start()
         # Power the vehicles up once every agent has loaded its policy and is listening, so the
@@ -336,7 +261,7 @@ class Fleet:
         fresh = self._daemon(i)
         fresh.start()
         self.daemons[i] = fresh
-        _wait_for_line(fresh, "mesh daemon ready", 30.0)
+        wait_for_line(fresh, "mesh daemon ready", 30.0)
 
     def cut(self, fault: Fault) -> None:
         raise DemoError(f"fault cut:{fault.link}: links exist only with --isolate netns")
@@ -506,7 +431,7 @@ def _start_gcs(cfg: DemoConfig, fleet: Fleet) -> Proc:
     ]
     proc = Proc("ground station", argv, fleet.procs_dir / "gcs.log", fleet.env)
     proc.start()
-    _wait_for_line(proc, READY_LINE, 30.0)
+    wait_for_line(proc, READY_LINE, 30.0)
     url = proc.log_text(own=True).split(f"{READY_LINE}: ", 1)[1].split()[0]
     print(f"demo: ground station at {url}", file=sys.stderr, flush=True)
     return proc

@@ -14,8 +14,10 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from uavfleet.demo.fleet import DemoConfig, Fault, Fleet, Proc, _wait_for_line
+from uavfleet.demo.faults import Fault
+from uavfleet.demo.fleet import DemoConfig, Fleet
 from uavfleet.demo.netns import RELAY_PORT, Network, Topology
+from uavfleet.demo.procs import Proc, wait_for_line
 
 
 class NetnsFleet(Fleet):
@@ -67,7 +69,7 @@ class NetnsFleet(Fleet):
         for r in self.relays:
             r.start()
         for r in self.relays:
-            _wait_for_line(r, "mesh daemon ready", 30.0)
+            wait_for_line(r, "mesh daemon ready", 30.0)
         super().start()
 
     def cut(self, fault: Fault) -> None:
