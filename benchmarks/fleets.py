@@ -68,7 +68,8 @@ def _wire(link: dict[str, Any], counters: dict[str, Any]) -> int:
 
 
 def bytes_part(sizes: list[int]) -> None:
-    from uavfleet.demo.fleet import DemoConfig, run_demo
+    from uavfleet.demo.config import DemoConfig
+    from uavfleet.demo.mission import run_demo
 
     print("## mesh bytes, demo --isolate netns --topology chain, empty 20x20 field, greedy")
     print(

@@ -123,7 +123,8 @@ def part_decisions(n: int, policy20: Path | None) -> None:
 
 def part_demo(area: Path, policy: str, time_scale: float) -> None:
     from tests.e2e.sim_side import simulate
-    from uavfleet.demo.fleet import DemoConfig, run_demo
+    from uavfleet.demo.config import DemoConfig
+    from uavfleet.demo.mission import run_demo
     from uavfleet.geo import load_area
 
     a = load_area(area)

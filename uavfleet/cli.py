@@ -59,7 +59,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "uavfleet mock-vehicle --out udpout:127.0.0.1:14550 --home -35.3632,149.1652,584",
     ),
     "demo": (
-        "uavfleet.demo.fleet",
+        "uavfleet.demo.cli",
         "fly a fleet of mock vehicles over an area, end to end",
         "uavfleet demo --uavs 3 --out out/demo",
     ),

@@ -3,7 +3,7 @@
 from pathlib import Path
 
 import uavfleet.demo
-from uavfleet.demo.fleet import DEFAULT_AREA, DemoConfig
+from uavfleet.demo.config import DEFAULT_AREA, DemoConfig
 
 REPO = Path(__file__).resolve().parents[2]
 

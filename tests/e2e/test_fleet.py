@@ -9,7 +9,9 @@ import json
 import pytest
 
 from tests.e2e.conftest import flight_policy
-from uavfleet.demo.fleet import DemoConfig, parse_faults, run_demo
+from uavfleet.demo.config import DemoConfig
+from uavfleet.demo.faults import parse_faults
+from uavfleet.demo.mission import run_demo
 from uavfleet.onboard.flightlog import read_flight_log
 
 pytestmark = [pytest.mark.e2e, pytest.mark.zenoh, pytest.mark.slow]

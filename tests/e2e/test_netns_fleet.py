@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 
 from tests.e2e.conftest import write_field
-from uavfleet.demo.fleet import DemoConfig, parse_faults, run_demo
+from uavfleet.demo.config import DemoConfig
+from uavfleet.demo.faults import parse_faults
+from uavfleet.demo.mission import run_demo
 from uavfleet.fusion.store import MapStore
 from uavfleet.onboard.flightlog import read_flight_log
 

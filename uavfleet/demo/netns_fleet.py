@@ -14,8 +14,9 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from uavfleet.demo.config import DemoConfig
 from uavfleet.demo.faults import Fault
-from uavfleet.demo.fleet import DemoConfig, Fleet
+from uavfleet.demo.fleet import Fleet
 from uavfleet.demo.netns import RELAY_PORT, Network, Topology
 from uavfleet.demo.procs import Proc, wait_for_line
 
@@ -40,7 +41,7 @@ class NetnsFleet(Fleet):
     def _relay(self, j: int) -> Proc:
         cfg = self.cfg
         connect = self.network.relay_uplinks(j)
-        argv = self._py(
+        argv = self.command(
             "mesh",
             "--mission",
             cfg.mission,
