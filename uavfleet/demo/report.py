@@ -1,8 +1,8 @@
 """A mission's results from its flight logs: the summary, the coverage figure, the GeoJSON.
 
 Used by ``uavfleet demo`` (and its tests) after the agents have landed, and for progress while
-they fly. Works from the logs alone, so it tells what the vehicles actually flew. Imports
-matplotlib only inside :func:`save_tracks_figure`.
+they fly. Works from the logs alone, so it tells what the vehicles actually flew. The figure is
+:mod:`uavfleet.demo.figure`.
 """
 
 from __future__ import annotations
@@ -16,12 +16,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-# The tracks figure and the GeoJSON colour vehicles alike: one palette, kept by the geo export.
-from uavfleet.geo.export import PALETTE, cells_geojson
+from uavfleet.demo.figure import FOUND_FILL, save_tracks_figure
+from uavfleet.geo.export import cells_geojson
 from uavfleet.onboard.flightlog import read_flight_log
-
-#: Obstacles found in flight, in the figure and the GeoJSON (declared ones stay dark).
-FOUND_FILL = "#c0392b"
 
 
 @dataclass
@@ -173,79 +170,6 @@ def mission_summary(
     if extra:
         out.update(extra)
     return out
-
-
-def save_tracks_figure(
-    path: str | Path,
-    area: Any,
-    owner: npt.NDArray[np.integer],
-    tracks: Sequence[Sequence[tuple[int, int]]],
-    title: str = "coverage by vehicle",
-    found: Sequence[tuple[int, int]] = (),
-) -> Path:
-    """The paper's Figure 2 on metric axes: each cell filled with the colour of the vehicle that
-    covered it first, declared no-fly cells dark, obstacles ``found`` in flight red, each
-    vehicle's track as a line, the base marked. Axes are metres east and north of the area's
-    north-west corner (rotated grids show rotated)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.collections import PolyCollection
-    from matplotlib.colors import to_rgb
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Patch
-
-    rows, cols = area.rows, area.cols
-    rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
-    corners = np.stack(
-        [np.stack([rr + dr, cc + dc], axis=-1) for dr, dc in ((0, 0), (0, 1), (1, 1), (1, 0))],
-        axis=2,
-    ).reshape(-1, 2)
-    xy = area.frame.rc_to_xy(corners.astype(float)).reshape(rows * cols, 4, 2)
-    owner = np.asarray(owner)[:rows, :cols]
-    found_set = set(found)
-    colours = []
-    for r in range(rows):
-        for c in range(cols):
-            if area.obstacles[r, c]:
-                colours.append("#333333")
-            elif (r, c) in found_set:
-                colours.append(FOUND_FILL)
-            elif owner[r, c] >= 0:
-                colours.append(PALETTE[int(owner[r, c]) % len(PALETTE)])
-            else:
-                colours.append("#ffffff")
-    fig = Figure(figsize=(7, 6), dpi=110)
-    ax = fig.add_subplot()
-    ax.add_collection(PolyCollection(xy, facecolors=colours, edgecolors="#bbbbbb", linewidths=0.5))
-    for i, track in enumerate(tracks):
-        if len(track) == 0:
-            continue
-        centres = area.cells_to_xy_m(np.asarray(track, dtype=np.int64))
-        # A small offset per vehicle keeps tracks that share cells apart on the figure.
-        centres = centres + (i - (len(tracks) - 1) / 2) * 0.12 * area.cell_size_m
-        dark = tuple(0.55 * x for x in to_rgb(PALETTE[i % len(PALETTE)]))
-        ax.plot(centres[:, 0], centres[:, 1], "-", color=dark, lw=1.2, alpha=0.9)
-        ax.plot(centres[0, 0], centres[0, 1], "o", color=PALETTE[i % len(PALETTE)], mec="black")
-    bx, by = area.cell_to_xy_m(area.base_cell)
-    ax.plot(bx, by, marker="*", ms=16, color="gold", mec="black", zorder=5)
-    ax.set_aspect("equal")
-    ax.autoscale_view()
-    ax.set_xlabel("east of the origin (m)")
-    ax.set_ylabel("north of the origin (m)")
-    ax.set_title(title)
-    handles = [
-        Patch(color=PALETTE[i % len(PALETTE)], label=f"UAV {i}: {int((owner == i).sum())} cells")
-        for i in range(len(tracks))
-    ]
-    handles.append(Patch(color="#333333", label="no-fly (declared)"))
-    if found_set:
-        handles.append(Patch(color=FOUND_FILL, label=f"found in flight: {len(found_set)} cells"))
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path)
-    return path
 
 
 def mark_obstacles(geo: dict[str, Any], found: Sequence[tuple[int, int]]) -> None:
