@@ -105,50 +105,16 @@ def mission_summary(
     each vehicle covered first, as the simulator's ``cells_per_agent``), who landed at base,
     fallback decisions, and per-vehicle details. Times are vehicle seconds (wall seconds times
     the mock vehicles' time scale) unless named ``wall``."""
-    shape = obstacles.shape
-    owner = owner_map(logs, shape)
-    visitors = np.zeros(shape, dtype=np.int32)
-    for vlog in logs:
-        cells = {cell for _, cell in vlog.visits}
-        for r, c in cells:
-            visitors[r, c] += 1
+    owner = owner_map(logs, obstacles.shape)
     explored = owner >= 0
-    coverage = float((explored & ~obstacles).sum() / max(1, int((~obstacles).sum())))
-    overlap = float((visitors > 1).sum() / max(1, int(explored.sum())))
+    free_count = int((~obstacles).sum())
+    coverage = float((explored & ~obstacles).sum() / max(1, free_count))
+    overlap = float((_visitors(logs, obstacles.shape) > 1).sum() / max(1, int(explored.sum())))
     starts = [v.first_exploring_wall for v in logs if v.first_exploring_wall is not None]
     t0 = min(starts) if starts else None
-    free_count = int((~obstacles).sum())
-    covered_at = None
-    if coverage >= 1.0 and t0 is not None:
-        seen: set[tuple[int, int]] = set()
-        for wall, cell in sorted((w, c) for v in logs for w, c in v.visits):
-            seen.add(cell)
-            if len(seen) >= free_count:
-                covered_at = wall
-                break
+    covered_at = _covered_at(logs, free_count) if coverage >= 1.0 and t0 is not None else None
     landed = [v.landed_wall for v in logs if v.landed_wall is not None]
     end = max(landed) if landed and len(landed) == len(logs) else None
-    per_vehicle: dict[str, Any] = {}
-    returned, fallback = [], 0
-    for v in logs:
-        s = v.summary or {}
-        fallback += int(s.get("fallback_decisions", 0))
-        if s.get("landed_at_base"):
-            returned.append(v.vehicle)
-        per_vehicle[str(v.vehicle)] = {
-            "cells_first": int((owner == v.vehicle).sum()),
-            "cells_visited": len({c for _, c in v.visits}),
-            "moves": s.get("moves"),
-            "decisions": s.get("decisions"),
-            "fallback_decisions": s.get("fallback_decisions"),
-            "return_reason": s.get("return_reason"),
-            "landed_at_base": bool(s.get("landed_at_base", False)),
-            "distance_m": s.get("distance_m"),
-            "battery_end_pct": s.get("battery_end_pct"),
-            "decide_ms_median": s.get("decide_ms_median"),
-            "final_phase": v.phase,
-            "error": v.error,
-        }
 
     def span(t: float | None) -> float | None:
         return None if t is None or t0 is None else round((t - t0) * time_scale, 3)
@@ -161,15 +127,54 @@ def mission_summary(
         "wall_time_s": None if end is None or t0 is None else round(end - t0, 3),
         "time_scale": time_scale,
         "cells_per_vehicle": [int((owner == v.vehicle).sum()) for v in logs],
-        "returned": sorted(returned),
-        "fallback_decisions": fallback,
+        "returned": sorted(v.vehicle for v in logs if (v.summary or {}).get("landed_at_base")),
+        "fallback_decisions": sum(
+            int((v.summary or {}).get("fallback_decisions", 0)) for v in logs
+        ),
         "free_cells": free_count,
         "obstacles_discovered": [list(c) for c in discovered(logs)],
-        "vehicles": per_vehicle,
+        "vehicles": {str(v.vehicle): _vehicle_details(v, owner) for v in logs},
     }
     if extra:
         out.update(extra)
     return out
+
+
+def _visitors(logs: Sequence[VehicleLog], shape: tuple[int, ...]) -> npt.NDArray[np.int32]:
+    """``int32 [rows, cols]``: how many vehicles visited each cell (at least once)."""
+    visitors = np.zeros(shape, dtype=np.int32)
+    for vlog in logs:
+        for r, c in {cell for _, cell in vlog.visits}:
+            visitors[r, c] += 1
+    return visitors
+
+
+def _covered_at(logs: Sequence[VehicleLog], free_count: int) -> float | None:
+    """The wall time of the visit that completed coverage (the ``free_count``-th cell)."""
+    seen: set[tuple[int, int]] = set()
+    for wall, cell in sorted((w, c) for v in logs for w, c in v.visits):
+        seen.add(cell)
+        if len(seen) >= free_count:
+            return wall
+    return None
+
+
+def _vehicle_details(v: VehicleLog, owner: npt.NDArray[np.int16]) -> dict[str, Any]:
+    s = v.summary or {}
+    return {
+        "cells_first": int((owner == v.vehicle).sum()),
+        "cells_visited": len({c for _, c in v.visits}),
+        "moves": s.get("moves"),
+        "decisions": s.get("decisions"),
+        "fallback_decisions": s.get("fallback_decisions"),
+        "return_reason": s.get("return_reason"),
+        "landed_at_base": bool(s.get("landed_at_base", False)),
+        "distance_m": s.get("distance_m"),
+        "battery_end_pct": s.get("battery_end_pct"),
+        "decide_ms_median": s.get("decide_ms_median"),
+        "final_phase": v.phase,
+        "error": v.error,
+    }
 
 
 def mark_obstacles(geo: dict[str, Any], found: Sequence[tuple[int, int]]) -> None:
