@@ -87,103 +87,121 @@ def command_refusal(station: Station, request: web.Request) -> str | None:
     return None
 
 
+#: The station a request is for (the app's own, so every handler is a plain function).
+STATION = web.AppKey("station", Station)
+
+
 def build_app(station: Station) -> web.Application:
-    @web.middleware
-    async def host_check(
-        request: web.Request, handler: Callable[[web.Request], Awaitable[web.StreamResponse]]
-    ) -> web.StreamResponse:
-        if request.host not in station.allowed_hosts():
-            return _refuse(421, f"this station answers as {station.origin} only")
-        response = await handler(request)
-        response.headers["X-Content-Type-Options"] = "nosniff"
-        response.headers["X-Frame-Options"] = "DENY"
-        response.headers["Referrer-Policy"] = "no-referrer"
-        return response
-
-    async def page(request: web.Request) -> web.Response:
-        html = (STATIC / "index.html").read_text(encoding="utf-8")
-        settings = json.dumps({"csrf": station.csrf, "tiles": station.tiles})
-        html = html.replace("{{SETTINGS}}", settings.replace("<", "\\u003c"))
-        return web.Response(
-            text=html,
-            content_type="text/html",
-            headers={
-                "Cache-Control": "no-store",
-                "Content-Security-Policy": "default-src 'self'; img-src 'self' data: *; "
-                "style-src 'self'; script-src 'self'; frame-ancestors 'none'",
-            },
-        )
-
-    async def asset(request: web.Request) -> web.Response:
-        name = request.match_info["name"]
-        kinds = {".js": "application/javascript", ".css": "text/css"}
-        kind = next((k for s, k in kinds.items() if name.endswith(s)), None)
-        entry = STATIC / name
-        if kind is None or "/" in name or not entry.is_file():
-            raise web.HTTPNotFound()
-        return web.Response(text=entry.read_text(encoding="utf-8"), content_type=kind)
-
-    async def state(request: web.Request) -> web.Response:
-        source = station.source
-        if "t" in request.query and isinstance(source, Replay):
-            try:
-                t = float(request.query["t"])
-            except ValueError:
-                return _refuse(400, "t must be a number of seconds")
-            return web.json_response(source.state(t))
-        return web.json_response(source.state())
-
-    async def events(request: web.Request) -> web.StreamResponse:
-        response = web.StreamResponse(
-            headers={"Content-Type": "text/event-stream", "Cache-Control": "no-store"}
-        )
-        await response.prepare(request)
-        while not station.stopping.is_set():
-            body = json.dumps(station.source.state(with_area=False))
-            try:
-                await response.write(f"data: {body}\n\n".encode())
-            except (ConnectionResetError, RuntimeError):
-                break
-            station.changed.clear()
-            with contextlib.suppress(TimeoutError):
-                async with asyncio.timeout(PUSH_PERIOD_S):
-                    await station.changed.wait()
-        return response
-
-    async def recall(request: web.Request) -> web.Response:
-        refusal = command_refusal(station, request)
-        if refusal is not None:
-            return _refuse(403, refusal)
-        source = station.source
-        if isinstance(source, Replay):
-            return _refuse(409, "a replay takes no commands")
-        try:
-            body = await request.json()
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            return _refuse(400, 'the body must be JSON: {"vehicle": ID or null}')
-        vehicle = body.get("vehicle") if isinstance(body, dict) else "bad"
-        if vehicle is not None and (not isinstance(vehicle, int) or isinstance(vehicle, bool)):
-            return _refuse(400, "vehicle must be an integer id or null (the whole fleet)")
-        try:
-            result = await source.recall(vehicle, RECALL_TIMEOUT_S)
-        except RecallError as exc:
-            return _refuse(404, str(exc))
-        return web.json_response(
-            {
-                "vehicle": vehicle,
-                "targets": sorted(result.targets),
-                "acknowledged": sorted(result.acknowledged),
-                "missing": result.missing,
-            }
-        )
-
-    app = web.Application(middlewares=[host_check], client_max_size=4096)
-    app.router.add_get("/", page)
-    app.router.add_get("/static/{name}", asset)
-    app.router.add_get("/api/state", state)
-    app.router.add_get("/api/events", events)
-    app.router.add_post("/api/return", recall)
+    app = web.Application(middlewares=[_host_check], client_max_size=4096)
+    app[STATION] = station
+    app.router.add_get("/", _page)
+    app.router.add_get("/static/{name}", _asset)
+    app.router.add_get("/api/state", _state)
+    app.router.add_get("/api/events", _events)
+    app.router.add_post("/api/return", _recall)
     return app
+
+
+@web.middleware
+async def _host_check(
+    request: web.Request, handler: Callable[[web.Request], Awaitable[web.StreamResponse]]
+) -> web.StreamResponse:
+    """Every request names this station in ``Host`` (DNS rebinding); every answer is hardened."""
+    station = request.app[STATION]
+    if request.host not in station.allowed_hosts():
+        return _refuse(421, f"this station answers as {station.origin} only")
+    response = await handler(request)
+    response.headers["X-Content-Type-Options"] = "nosniff"
+    response.headers["X-Frame-Options"] = "DENY"
+    response.headers["Referrer-Policy"] = "no-referrer"
+    return response
+
+
+async def _page(request: web.Request) -> web.Response:
+    station = request.app[STATION]
+    html = (STATIC / "index.html").read_text(encoding="utf-8")
+    settings = json.dumps({"csrf": station.csrf, "tiles": station.tiles})
+    html = html.replace("{{SETTINGS}}", settings.replace("<", "\\u003c"))
+    return web.Response(
+        text=html,
+        content_type="text/html",
+        headers={
+            "Cache-Control": "no-store",
+            "Content-Security-Policy": "default-src 'self'; img-src 'self' data: *; "
+            "style-src 'self'; script-src 'self'; frame-ancestors 'none'",
+        },
+    )
+
+
+async def _asset(request: web.Request) -> web.Response:
+    name = request.match_info["name"]
+    kinds = {".js": "application/javascript", ".css": "text/css"}
+    kind = next((k for s, k in kinds.items() if name.endswith(s)), None)
+    entry = STATIC / name
+    if kind is None or "/" in name or not entry.is_file():
+        raise web.HTTPNotFound()
+    return web.Response(text=entry.read_text(encoding="utf-8"), content_type=kind)
+
+
+async def _state(request: web.Request) -> web.Response:
+    source = request.app[STATION].source
+    if "t" in request.query and isinstance(source, Replay):
+        try:
+            t = float(request.query["t"])
+        except ValueError:
+            return _refuse(400, "t must be a number of seconds")
+        return web.json_response(source.state(t))
+    return web.json_response(source.state())
+
+
+async def _events(request: web.Request) -> web.StreamResponse:
+    """Server-sent events: the state on every change, and every ``PUSH_PERIOD_S`` anyway."""
+    station = request.app[STATION]
+    response = web.StreamResponse(
+        headers={"Content-Type": "text/event-stream", "Cache-Control": "no-store"}
+    )
+    await response.prepare(request)
+    while not station.stopping.is_set():
+        body = json.dumps(station.source.state(with_area=False))
+        try:
+            await response.write(f"data: {body}\n\n".encode())
+        except (ConnectionResetError, RuntimeError):
+            break
+        station.changed.clear()
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(PUSH_PERIOD_S):
+                await station.changed.wait()
+    return response
+
+
+async def _recall(request: web.Request) -> web.Response:
+    """``POST /api/return`` ``{"vehicle": ID or null}``: behind the three guards, to the mesh."""
+    station = request.app[STATION]
+    refusal = command_refusal(station, request)
+    if refusal is not None:
+        return _refuse(403, refusal)
+    source = station.source
+    if isinstance(source, Replay):
+        return _refuse(409, "a replay takes no commands")
+    try:
+        body = await request.json()
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return _refuse(400, 'the body must be JSON: {"vehicle": ID or null}')
+    vehicle = body.get("vehicle") if isinstance(body, dict) else "bad"
+    if vehicle is not None and (not isinstance(vehicle, int) or isinstance(vehicle, bool)):
+        return _refuse(400, "vehicle must be an integer id or null (the whole fleet)")
+    try:
+        result = await source.recall(vehicle, RECALL_TIMEOUT_S)
+    except RecallError as exc:
+        return _refuse(404, str(exc))
+    return web.json_response(
+        {
+            "vehicle": vehicle,
+            "targets": sorted(result.targets),
+            "acknowledged": sorted(result.acknowledged),
+            "missing": result.missing,
+        }
+    )
 
 
 async def serve(station: Station, stop: asyncio.Event, on_ready: Callable[[], None]) -> None:
