@@ -195,10 +195,9 @@ def decode_in_process(count: int) -> float:
     link = MavlinkLink(Endpoint.parse("udpin:127.0.0.1:0"), source_system=255, source_component=190)
     tally = Tally()
     link.add_handler(tally)
-    peer = ("127.0.0.1", 1)
     t0 = time.perf_counter()
     for frame in frames:
-        link._on_datagram(frame, peer)  # the per-datagram receive path, minus the socket
+        link.receive_datagram(frame)  # the per-datagram receive path, minus the socket
     return count / (time.perf_counter() - t0)
 
 

@@ -55,3 +55,20 @@ def offset(vehicle: Vehicle, east_m: float, north_m: float) -> tuple[float, floa
     home = vehicle.telemetry.latest.home
     assert home is not None
     return LocalFrame(home.lat_deg, home.lon_deg).to_latlon(east_m, north_m)
+
+
+def heartbeat(link: MavlinkLink, kind: int = 2) -> Any:
+    return link.mav.heartbeat_encode(kind, 3, 0, 0, 0)
+
+
+def is_type(name: str) -> Any:
+    return lambda m: m.get_type() == name
+
+
+async def udp_pair() -> tuple[MavlinkLink, MavlinkLink]:
+    """A udpin link and a udpout link sending to it."""
+    a = await MavlinkLink.open("udpin:127.0.0.1:0", source_system=1, source_component=1)
+    b = await MavlinkLink.open(
+        f"udpout:127.0.0.1:{a.local_address[1]}", source_system=255, source_component=190
+    )
+    return a, b

@@ -1,17 +1,16 @@
 """The asyncio MAVLink link: pymavlink's dialect as a codec over our own non-blocking transports.
 
 pymavlink's ``mavutil`` connections poll and block (``recv_match``); here the ``MAVLink`` dialect
-object only encodes and decodes, and asyncio owns the sockets: a non-blocking UDP socket watched
-with ``loop.add_reader`` (each wake-up drains up to ``_UDP_DRAIN`` datagrams, which doubles the
-telemetry rate over a ``DatagramProtocol``'s one datagram per loop iteration), asyncio streams
-for TCP, and a raw-mode serial device (termios) watched the same way. Every decoded message goes
-through ONE dispatcher to the handlers registered with :meth:`MavlinkLink.add_handler`; waits
-(:meth:`MavlinkLink.wait_for`) and streams (:meth:`MavlinkLink.messages`, a
-:class:`~uavfleet.mavlink.stream.Stream`) are handlers too, each bounded in time or size.
+object only encodes and decodes, and asyncio owns the sockets through one
+:mod:`~uavfleet.mavlink.transport` per endpoint kind (UDP, serial, TCP), which only moves bytes.
+Every decoded message goes through ONE dispatcher to the handlers registered with
+:meth:`MavlinkLink.add_handler`; waits (:meth:`MavlinkLink.wait_for`) and streams
+(:meth:`MavlinkLink.messages`, a :class:`~uavfleet.mavlink.stream.Stream`) are handlers too, each
+bounded in time or size.
 
-The codec (pymavlink's dialect, signing) lives in :mod:`uavfleet.mavlink.codec`, the raw serial
-setup in :mod:`uavfleet.mavlink.serial_port`; this module re-exports the codec names callers
-import from here (``dialect``, ``Message``, ``new_codec``, ``setup_signing``...).
+The codec (pymavlink's dialect, signing) lives in :mod:`uavfleet.mavlink.codec`; this module
+re-exports the codec names callers import from here (``dialect``, ``Message``, ``new_codec``,
+``setup_signing``...).
 """
 
 from __future__ import annotations
@@ -20,11 +19,8 @@ import asyncio
 import collections
 import contextlib
 import logging
-import os
-import socket
 import time
 from collections.abc import Callable
-from typing import Any
 
 from uavfleet.mavlink.codec import (
     Message,
@@ -36,8 +32,8 @@ from uavfleet.mavlink.codec import (
 )
 from uavfleet.mavlink.endpoint import Endpoint
 from uavfleet.mavlink.errors import ConnectionTimeout, EndpointError, MavlinkError
-from uavfleet.mavlink.serial_port import open_raw_serial
 from uavfleet.mavlink.stream import Stream
+from uavfleet.mavlink.transport import UDP_RCVBUF_BYTES, Transport, transport_for
 
 __all__ = [
     "UDP_RCVBUF_BYTES",
@@ -54,16 +50,9 @@ log = logging.getLogger(__name__)
 Handler = Callable[[Message], None]
 Predicate = Callable[[Message], bool]
 
-#: Bursts of telemetry overflow the default socket buffer (about 200 KiB); ask for more.
-UDP_RCVBUF_BYTES = 4 * 1024 * 1024
-_TCP_READ_BYTES = 65536
-_UDP_DRAIN = 256
-_SERIAL_DRAIN = 64
-_UDP_MAX_DATAGRAM = 65535
 _V2_MAGIC = 0xFD
 _V2_MIN_FRAME = 12  # header 10 + CRC 2, before the payload
 _SIGNATURE_LEN = 13
-_TCP_RECONNECT_S = 0.5
 
 
 class MavlinkLink:
@@ -92,14 +81,9 @@ class MavlinkLink:
         self.counters: collections.Counter[str] = collections.Counter()
         self.last_receive_s = 0.0
         self._handlers: list[Handler] = []
-        self._udp: socket.socket | None = None
-        self._serial_fd: int | None = None
-        self._peer: tuple[str, int] | None = None
-        self._writer: asyncio.StreamWriter | None = None
-        self._server: asyncio.Server | None = None
-        self._tasks: set[asyncio.Task[None]] = set()
+        self.transport: Transport | None = None
+        """The bytes' way in and out (None until opened)."""
         self._closed = False
-        self._local: tuple[str, int] | None = None
 
     # ----------------------------------------------------------------------------- opening
     @classmethod
@@ -132,138 +116,19 @@ class MavlinkLink:
         return link
 
     async def _open_transport(self) -> None:
-        loop = asyncio.get_running_loop()
-        ep = self.endpoint
-        if ep.kind == "serial":
-            self._open_serial()
-            return
-        if ep.kind in ("udpin", "udpout"):
-            sock = socket.socket(
-                socket.AF_INET6 if ":" in ep.host else socket.AF_INET, socket.SOCK_DGRAM
-            )
-            try:
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
-                sock.setblocking(False)
-                if ep.kind == "udpin":
-                    sock.bind((ep.host, ep.port))
-                else:
-                    sock.connect((ep.host, ep.port))
-            except OSError:
-                sock.close()
-                raise
-            self._udp = sock
-            self._local = sock.getsockname()[:2]
-            loop.add_reader(sock.fileno(), self._on_udp_readable)
-            if ep.kind == "udpout":
-                self._peer = (ep.host, ep.port)
-        elif ep.kind == "tcp":
-            async with asyncio.timeout(5.0):
-                reader, writer = await asyncio.open_connection(ep.host, ep.port)
-            self._attach_stream(reader, writer)
-        else:  # tcpin
-            self._server = await asyncio.start_server(self._on_client, ep.host, ep.port)
-            self._local = self._server.sockets[0].getsockname()[:2]
-        log.debug("mavlink link open", extra={"event": {"endpoint": str(ep), "local": self._local}})
-
-    def _open_serial(self) -> None:
-        self._serial_fd = open_raw_serial(self.endpoint)
-        self._peer = (self.endpoint.device, self.endpoint.baud)
-        asyncio.get_running_loop().add_reader(self._serial_fd, self._on_serial_readable)
-
-    def _on_serial_readable(self) -> None:
-        fd = self._serial_fd
-        if fd is None:
-            return
-        for _ in range(_SERIAL_DRAIN):
-            try:
-                data = os.read(fd, _TCP_READ_BYTES)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError as exc:
-                # The device went away (USB unplugged, pty closed): stop watching, keep the link
-                # object usable so the owner sees silence and decides (link_age_s grows).
-                self.counters["socket_errors"] += 1
-                log.warning("serial read error on %s: %s", self.endpoint, exc)
-                asyncio.get_running_loop().remove_reader(fd)
-                return
-            if not data:
-                return
-            self._feed(data)
-
-    def _attach_stream(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        self._writer = writer
-        self._local = writer.get_extra_info("sockname")[:2]
-        self._peer = writer.get_extra_info("peername")[:2]
-        self._spawn(self._read_stream(reader, writer))
-
-    def _spawn(self, coro: Any) -> None:
-        task = asyncio.get_running_loop().create_task(coro)
-        self._tasks.add(task)
-        task.add_done_callback(self._tasks.discard)
-
-    async def _on_client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        if self._closed or self._writer is not None:
-            # tcpin serves one client at a time, as pymavlink's does.
-            writer.close()
-            self.counters["tcp_rejected"] += 1
-            return
-        self._attach_stream(reader, writer)
-
-    async def _read_stream(
-        self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
-    ) -> None:
-        try:
-            while True:
-                data = await reader.read(_TCP_READ_BYTES)
-                if not data:
-                    break
-                self._feed(data)
-        except (ConnectionError, OSError) as exc:
-            log.debug("tcp read error on %s: %s", self.endpoint, exc)
-        finally:
-            if self._writer is writer:
-                self._writer = None
-            writer.close()
-            reset_parser(self.mav)
-        if not self._closed and self.endpoint.kind == "tcp":
-            self._spawn(self._reconnect())
-
-    async def _reconnect(self) -> None:
-        ep = self.endpoint
-        while not self._closed:
-            await asyncio.sleep(_TCP_RECONNECT_S)
-            try:
-                async with asyncio.timeout(5.0):
-                    reader, writer = await asyncio.open_connection(ep.host, ep.port)
-            except (OSError, TimeoutError):
-                continue
-            self.counters["tcp_reconnects"] += 1
-            self._attach_stream(reader, writer)
-            return
+        self.transport = transport_for(self.endpoint, self, self.counters)
+        await self.transport.open()
+        log.debug(
+            "mavlink link open",
+            extra={"event": {"endpoint": str(self.endpoint), "local": self.local_address}},
+        )
 
     # ----------------------------------------------------------------------------- receiving
-    def _on_udp_readable(self) -> None:
-        sock = self._udp
-        if sock is None:
-            return
-        for _ in range(_UDP_DRAIN):  # bounded, so one busy link cannot starve the loop
-            try:
-                data, addr = sock.recvfrom(_UDP_MAX_DATAGRAM)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError as exc:
-                # ICMP port-unreachable on a udpout link whose peer is not up yet: not fatal.
-                self.counters["socket_errors"] += 1
-                log.debug("udp error on %s: %s", self.endpoint, exc)
-                return
-            self._on_datagram(data, addr)
-
-    def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
-        if self.endpoint.kind == "udpin":
-            self._peer = addr[:2]  # answer whoever spoke last, like pymavlink's udpin
-        # Fast path: a datagram that is exactly one MAVLink 2 frame (what autopilots send) goes
-        # straight to the decoder (CRC and signature checked there), skipping the byte-wise
-        # framing state machine; anything else takes the general path.
+    def receive_datagram(self, data: bytes) -> None:
+        """One datagram from the transport. Fast path: a datagram that is exactly one MAVLink 2
+        frame (what autopilots send) goes straight to the decoder (CRC and signature checked
+        there), skipping the byte-wise framing state machine; anything else takes the general
+        path."""
         n = len(data)
         if n >= _V2_MIN_FRAME and data[0] == _V2_MAGIC and not data[2] & ~1:
             expected = data[1] + _V2_MIN_FRAME + (_SIGNATURE_LEN if data[2] & 1 else 0)
@@ -276,10 +141,11 @@ class MavlinkLink:
                     return
                 self._deliver(msg)
                 return
-        self._feed(data)
+        self.receive_bytes(data)
         reset_parser(self.mav)
 
-    def _feed(self, data: bytes) -> None:
+    def receive_bytes(self, data: bytes) -> None:
+        """Stream bytes from the transport, frames split anywhere."""
         self.counters["bytes_in"] += len(data)
         try:
             msgs = self.mav.parse_buffer(data)
@@ -292,6 +158,9 @@ class MavlinkLink:
             return
         for msg in msgs:
             self._deliver(msg)
+
+    def stream_ended(self) -> None:
+        reset_parser(self.mav)  # a frame half read when the stream broke is void
 
     def _deliver(self, msg: Message) -> None:
         kind = msg.get_type()
@@ -377,35 +246,10 @@ class MavlinkLink:
         """Send already-encoded bytes (a forwarded frame, a benchmark burst)."""
         if self._closed:
             return False
-        if self._udp is not None:
-            if self._peer is None:
-                self.counters["no_peer"] += 1
-                return False
-            try:
-                self._udp.sendto(data, self._peer)
-            except (BlockingIOError, InterruptedError):
-                self.counters["send_dropped"] += 1  # socket buffer full: UDP may drop, so do we
-                return False
-            except OSError as exc:
-                self.counters["socket_errors"] += 1
-                log.debug("udp send error on %s: %s", self.endpoint, exc)
-                return False
-        elif self._serial_fd is not None:
-            try:
-                written = os.write(self._serial_fd, data)
-            except (BlockingIOError, InterruptedError):
-                self.counters["send_dropped"] += 1  # radio buffer full: drop, MAVLink resyncs
-                return False
-            except OSError as exc:
-                self.counters["socket_errors"] += 1
-                log.debug("serial write error on %s: %s", self.endpoint, exc)
-                return False
-            if written < len(data):
-                self.counters["send_partial"] += 1
-        elif self._writer is not None and not self._writer.is_closing():
-            self._writer.write(data)
-        else:
+        if self.transport is None:
             self.counters["no_peer"] += 1
+            return False
+        if not self.transport.send(data):
             return False
         self.counters["sent"] += 1
         return True
@@ -414,12 +258,12 @@ class MavlinkLink:
     @property
     def local_address(self) -> tuple[str, int] | None:
         """The bound (host, port): read the port back after opening ``udpin:127.0.0.1:0``."""
-        return self._local
+        return None if self.transport is None else self.transport.local
 
     @property
     def peer_address(self) -> tuple[str, int] | None:
         """Where replies go: the udpout target, the last udpin sender, or the TCP peer."""
-        return self._peer
+        return None if self.transport is None else self.transport.peer
 
     @property
     def closed(self) -> bool:
@@ -430,27 +274,8 @@ class MavlinkLink:
         if self._closed:
             return
         self._closed = True
-        if self._udp is not None:
-            with contextlib.suppress(Exception):
-                asyncio.get_running_loop().remove_reader(self._udp.fileno())
-            self._udp.close()
-        if self._serial_fd is not None:
-            with contextlib.suppress(Exception):
-                asyncio.get_running_loop().remove_reader(self._serial_fd)
-            os.close(self._serial_fd)
-            self._serial_fd = None
-        if self._writer is not None:
-            self._writer.close()
-        if self._server is not None:
-            self._server.close()
-        for task in list(self._tasks):
-            task.cancel()
-        for task in list(self._tasks):
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await task
-        if self._server is not None:
-            with contextlib.suppress(Exception):
-                await self._server.wait_closed()
+        if self.transport is not None:
+            await self.transport.close()
         self._handlers.clear()
 
     async def __aenter__(self) -> MavlinkLink:
