@@ -29,13 +29,11 @@ import zenoh
 from uavfleet.core.fusion import FusionMap
 from uavfleet.core.grid import Cell
 from uavfleet.fusion import codec
-from uavfleet.fusion import merge as maps
 from uavfleet.fusion.claims import ClaimTable
 from uavfleet.fusion.codec import (
     Claim,
     Command,
     CommandMsg,
-    DecodeError,
     Delta,
     Message,
     VehicleState,
@@ -46,6 +44,7 @@ from uavfleet.fusion.keys import MissionKeys
 from uavfleet.fusion.membership import Membership
 from uavfleet.fusion.outbox import Outbox
 from uavfleet.fusion.query import query_bodies
+from uavfleet.fusion.replica import MapReplica
 from uavfleet.fusion.session import AsyncSession
 from uavfleet.fusion.status import vehicle_rows
 
@@ -89,17 +88,7 @@ class Mesh:
         self.keys = MissionKeys(config.mission)
         self._session = session
         self.node = f"v{config.vehicle_id}" if config.vehicle_id is not None else f"d{session.zid}"
-        if initial is None and config.shape is not None and config.num_agents is not None:
-            initial = FusionMap.empty(config.shape, config.num_agents)
-        if initial is not None and (
-            (config.shape is not None and initial.shape != config.shape)
-            or (config.num_agents is not None and initial.num_agents != config.num_agents)
-        ):
-            raise MeshError(
-                f"initial map is {initial.shape} for {initial.num_agents} agents; the mission is "
-                f"{config.shape} for {config.num_agents}"
-            )
-        self._fusion = initial
+        self._map = MapReplica(initial, config.shape, config.num_agents)
         self._states: dict[int, VehicleState] = {}
         self._membership = Membership(
             self.node, self.silence_s, on_admit=self._admitted, on_lose=self._lost
@@ -122,8 +111,6 @@ class Mesh:
         self._intake = Intake(
             self.keys, config.key, config.vehicle_id, self.node, self.counters, self._route
         )
-        #: Bumped on every change to the fused map (the daemon persists when it moves).
-        self.version = 0
         self._push = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
         self._closed = False
@@ -185,14 +172,17 @@ class Mesh:
 
     @property
     def has_map(self) -> bool:
-        return self._fusion is not None
+        return self._map.has_map
 
     @property
     def fusion(self) -> FusionMap:
         """This node's fused map (changed in place on the loop thread only)."""
-        if self._fusion is None:
-            raise MeshError("this observer has not learnt the grid yet (no map received)")
-        return self._fusion
+        return self._map.fusion
+
+    @property
+    def version(self) -> int:
+        """Bumped on every change to the fused map (the daemon persists when it moves)."""
+        return self._map.version
 
     def _vehicle(self) -> int:
         if self.config.vehicle_id is None:
@@ -206,7 +196,7 @@ class Mesh:
     def record_visits(self, cells: Sequence[tuple[int, int]]) -> int:
         """Several visits in one delta message; returns how many cells were new to this map."""
         vid = self._vehicle()
-        new, body = maps.record_visits(self.fusion, vid, cells)
+        new, body = self._map.record_visits(vid, cells)
         self._publish_delta(vid, body)
         return new
 
@@ -214,34 +204,17 @@ class Mesh:
         """Obstacles this vehicle sensed (e.g. from :meth:`FusionMap.sense`'s result): OR them
         into its map and publish the new ones in one signed delta; returns how many were new."""
         vid = self._vehicle()
-        new, body = maps.record_obstacles(self.fusion, cells)
+        new, body = self._map.record_obstacles(cells)
         self._publish_delta(vid, body)
         return new
 
     def _publish_delta(self, vid: int, body: Delta | None) -> None:
         if body is not None:
-            self.version += 1
             self._outbox.put(self.keys.delta(vid), body)
 
     def merge(self, other: FusionMap) -> bool:
         """Fold a map in (e.g. from the daemon's store); True if anything changed."""
-        if self._fusion is None:
-            self._fusion = other.copy()
-            self.version += 1
-            return True
-        changed = maps.would_change(self._fusion, other)
-        if changed:
-            self._fusion.merge(other)
-            self.version += 1
-        return changed
-
-    def _merge_delta(self, sender: int, delta: Delta) -> bool:
-        if self._fusion is None:  # an observer learns the grid from the first message
-            self._fusion = FusionMap.empty(delta.shape, delta.num_agents)
-        changed = maps.apply_delta(self._fusion, sender, delta)
-        if changed:
-            self.version += 1
-        return changed
+        return self._map.merge(other)
 
     async def sync(self) -> int:
         """Query every node's snapshot and merge the replies; returns how many were merged."""
@@ -261,8 +234,8 @@ class Mesh:
                 async with asyncio.timeout(self.config.snapshot_period_s):
                     await self._push.wait()
             self._push.clear()
-            if self._fusion is not None:
-                self._outbox.put(self.keys.snapshot(self.node), self._fusion)
+            if self._map.has_map:
+                self._outbox.put(self.keys.snapshot(self.node), self._map.fusion)
                 self.counters["snapshots_sent"] += 1
             self._membership.lapse_silent()
 
@@ -400,15 +373,11 @@ class Mesh:
         """Apply a message that passed the intake's checks; True if it changed the map."""
         body = msg.body
         if isinstance(body, Delta):
-            changed = self._merge_delta(msg.sender, body)
+            changed = self._map.merge_delta(msg.sender, body)
             self.counters["deltas_merged"] += 1
             return changed
         if isinstance(body, FusionMap):
-            if self._fusion is not None and (
-                body.shape != self._fusion.shape or body.num_agents != self._fusion.num_agents
-            ):
-                raise DecodeError("shape", f"snapshot {body.shape}x{body.num_agents}")
-            changed = self.merge(body)
+            changed = self._map.merge_snapshot(body)
             self.counters["snapshots_merged"] += 1
             return changed
         if isinstance(body, VehicleState):
@@ -425,15 +394,16 @@ class Mesh:
     # ------------------------------------------------------------------ serving
 
     def _on_snapshot_query(self, query: zenoh.Query) -> None:
-        if self._fusion is None:
+        if not self._map.has_map:
             return
-        query.reply(self.keys.snapshot(self.node), self._outbox.encode(self._fusion))
+        query.reply(self.keys.snapshot(self.node), self._outbox.encode(self._map.fusion))
         self.counters["queries_answered"] += 1
 
     def info(self) -> dict[str, Any]:
         """This node's view: members, last seen, map size, counters (for ``mesh status``)."""
-        explored = int(self._fusion.explored.sum()) if self._fusion is not None else 0
-        cells = self._fusion.explored.size if self._fusion is not None else 0
+        fusion = self._map.fusion if self._map.has_map else None
+        explored = int(fusion.explored.sum()) if fusion is not None else 0
+        cells = fusion.explored.size if fusion is not None else 0
         members, seen = self._membership.members, self._intake.last_seen
         vehicles = vehicle_rows(
             (set(seen) | members) - {codec.SENDER_INFRA}, self._states, seen, members, self.claim_of
@@ -444,8 +414,8 @@ class Mesh:
             "mode": self.config.mode,
             "vehicles": vehicles,
             "daemons": sorted(self.daemons),
-            "shape": list(self._fusion.shape) if self._fusion is not None else None,
-            "num_agents": self._fusion.num_agents if self._fusion is not None else None,
+            "shape": list(fusion.shape) if fusion is not None else None,
+            "num_agents": fusion.num_agents if fusion is not None else None,
             "explored_cells": explored,
             "cells": cells,
             "return_requested": self._return_requested,
