@@ -99,13 +99,24 @@ async def test_a_foreign_token_cannot_hide_that_a_vehicle_vanished():
     try:
         await until(lambda: 1 in a.members)
         token = rogue.liveliness().declare_token("uavfleet/m1/alive/1")
-        await asyncio.sleep(a.silence_s + 0.5)
+        await asyncio.sleep(a.config.silence_s + 0.5)
         assert 1 in a.members and lost == []  # b pushes its snapshot every 0.3 s
         await b.close()
-        await until(lambda: 1 not in a.members, timeout_s=a.silence_s + 2)
+        await until(lambda: 1 not in a.members, timeout_s=a.config.silence_s + 2)
         assert lost == [1]
         token.undeclare()
     finally:
         await asyncio.to_thread(rogue.close)
         await b.close()
         await a.close()
+
+
+def test_a_new_token_or_daemon_says_so_once_and_a_gone_one_is_forgotten():
+    from uavfleet.fusion.membership import Membership
+
+    table = Membership("d1", 5.0, on_admit=lambda vid: None, on_lose=lambda vid: None)
+    assert table.token(3, True) and not table.token(3, True)  # a repeated PUT is not new
+    assert not table.token(3, False) and 3 not in table.tokens
+    assert table.token(3, True)  # back after it went: new again
+    assert table.daemon("dabc", True) and not table.daemon("dabc", True)
+    assert not table.daemon("dabc", False) and table.daemons == set()

@@ -80,6 +80,12 @@ class MeshConfig:
         if not self.snapshot_period_s > 0:
             raise MeshError("snapshot_period_s must be positive")
 
+    @property
+    def silence_s(self) -> float:
+        """A member that sends nothing this long is lost: three missed snapshot pushes plus
+        the link lease (like the lease, set ``snapshot_period_s`` fleet-wide)."""
+        return 3 * self.snapshot_period_s + self.lease_s
+
     def _check_session(self) -> None:
         """What the Zenoh session needs (a SessionError, as the session raises when opening)."""
         if self.mode not in MODES:

@@ -39,17 +39,32 @@ class Membership:
         self._heard_at: dict[int, float] = {}
         self._newest: dict[int, int] = {}
         self._floor: dict[int, int] = {}
+        self.daemons: set[str] = set()
+        """The map-sharing daemons (other observer nodes) whose liveliness token is present."""
         self.lost_callbacks: list[Callable[[int], None]] = []
         self.joined_callbacks: list[Callable[[int], None]] = []
 
-    def token(self, vid: int, alive: bool) -> None:
-        """``vid``'s liveliness token appeared or went."""
+    def token(self, vid: int, alive: bool) -> bool:
+        """``vid``'s liveliness token appeared or went; True if it is a new one (the node then
+        pushes its snapshot: signed, it lets that vehicle hear us, and it is anti-entropy for
+        what the vehicle missed)."""
         if alive:
+            new = vid not in self.tokens
             self.tokens.add(vid)
             self.admit(vid)
-            return
+            return new
         self.tokens.discard(vid)
         self.lose(vid, "token gone")
+        return False
+
+    def daemon(self, node: str, alive: bool) -> bool:
+        """A daemon's token appeared or went; True if it is a new one (push the snapshot)."""
+        if alive and node not in self.daemons:
+            self.daemons.add(node)
+            return True
+        if not alive:
+            self.daemons.discard(node)
+        return False
 
     def heard(self, vid: int, seq: int) -> None:
         """An accepted message from vehicle ``vid``: it may make that vehicle a member."""

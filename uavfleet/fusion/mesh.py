@@ -46,7 +46,7 @@ from uavfleet.fusion.outbox import Outbox
 from uavfleet.fusion.query import query_bodies
 from uavfleet.fusion.replica import MapReplica
 from uavfleet.fusion.session import AsyncSession
-from uavfleet.fusion.status import vehicle_rows
+from uavfleet.fusion.status import node_report, vehicle_rows
 
 log = logging.getLogger(__name__)
 
@@ -91,9 +91,8 @@ class Mesh:
         self._map = MapReplica(initial, config.shape, config.num_agents)
         self._states: dict[int, VehicleState] = {}
         self._membership = Membership(
-            self.node, self.silence_s, on_admit=self._admitted, on_lose=self._lost
+            self.node, config.silence_s, on_admit=self._admitted, on_lose=self._lost
         )
-        self.daemons: set[str] = set()
         self._claims = ClaimTable()
         self._changed_callbacks: list[Callable[[], None]] = []
         self._return_requested = False
@@ -310,7 +309,7 @@ class Mesh:
 
     def on_member_lost(self, callback: Callable[[int], None]) -> None:
         """``callback(vehicle_id)`` on the loop when a member's liveliness token goes or it has
-        been silent for :attr:`silence_s`."""
+        been silent for the config's ``silence_s``."""
         self._membership.lost_callbacks.append(callback)
 
     def on_member_joined(self, callback: Callable[[int], None]) -> None:
@@ -320,19 +319,15 @@ class Mesh:
         """``callback()`` on the loop whenever a received delta or snapshot changed the map."""
         self._changed_callbacks.append(callback)
 
+    @property
+    def daemons(self) -> set[str]:
+        """The map-sharing daemons this node sees (their node names)."""
+        return set(self._membership.daemons)
+
     def _on_alive(self, key: str, alive: bool) -> None:
         vid = self.keys.vehicle_of(key)
-        if vid is None or vid == self.config.vehicle_id:
-            return
-        if alive and vid not in self._membership.tokens:
-            self.push_snapshot()  # signed: lets it hear us; anti-entropy for what it missed
-        self._membership.token(vid, alive)
-
-    @property
-    def silence_s(self) -> float:
-        """A member that sends nothing this long is lost: three missed snapshot pushes plus
-        the link lease (like the lease, set ``snapshot_period_s`` fleet-wide)."""
-        return 3 * self.config.snapshot_period_s + self.config.lease_s
+        if vid is not None and vid != self.config.vehicle_id and self._membership.token(vid, alive):
+            self.push_snapshot()
 
     def _admitted(self, vid: int) -> None:
         self._claims.set_alive(vid, True)
@@ -344,13 +339,8 @@ class Mesh:
 
     def _on_daemon(self, key: str, alive: bool) -> None:
         node = key.rsplit("/", 1)[-1]
-        if node == self.node:
-            return
-        if alive and node not in self.daemons:
-            self.daemons.add(node)
+        if node != self.node and self._membership.daemon(node, alive):
             self.push_snapshot()
-        elif not alive:
-            self.daemons.discard(node)
 
     # ------------------------------------------------------------------ receiving
 
@@ -401,26 +391,22 @@ class Mesh:
 
     def info(self) -> dict[str, Any]:
         """This node's view: members, last seen, map size, counters (for ``mesh status``)."""
-        fusion = self._map.fusion if self._map.has_map else None
-        explored = int(fusion.explored.sum()) if fusion is not None else 0
-        cells = fusion.explored.size if fusion is not None else 0
         members, seen = self._membership.members, self._intake.last_seen
         vehicles = vehicle_rows(
             (set(seen) | members) - {codec.SENDER_INFRA}, self._states, seen, members, self.claim_of
         )
-        return {
-            "node": self.node,
-            "vehicle_id": self.config.vehicle_id,
-            "mode": self.config.mode,
-            "vehicles": vehicles,
-            "daemons": sorted(self.daemons),
-            "shape": list(fusion.shape) if fusion is not None else None,
-            "num_agents": fusion.num_agents if fusion is not None else None,
-            "explored_cells": explored,
-            "cells": cells,
-            "return_requested": self._return_requested,
-            "counters": dict(self.counters, callback_errors=self._session.stats.callback_errors),
-        }
+        counters = dict(self.counters, callback_errors=self._session.stats.callback_errors)
+        fusion = self._map.fusion if self._map.has_map else None
+        return node_report(
+            self.node,
+            self.config.vehicle_id,
+            self.config.mode,
+            fusion,
+            vehicles,
+            self.daemons,
+            self._return_requested,
+            counters,
+        )
 
     def _on_info_query(self, query: zenoh.Query) -> None:
         query.reply(self.keys.info(self.node), self._outbox.encode(self.info()))

@@ -1,4 +1,5 @@
-"""What a node reports of the vehicles it knows (the ``vehicles`` part of ``Mesh.info``)."""
+"""What a node reports (``Mesh.info``, served on ``info/<node>``, read by ``mesh status``): the
+vehicles it knows, its daemons, its map's size and its counters."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from uavfleet.core.fusion import FusionMap
 from uavfleet.core.grid import Cell
 from uavfleet.fusion.codec import VehicleState
 
@@ -40,4 +42,30 @@ def vehicle_rows(
             states.get(vid), last_seen.get(vid), vid in members, claim_of(vid), now
         )
         for vid in sorted(vids)
+    }
+
+
+def node_report(
+    node: str,
+    vehicle_id: int | None,
+    mode: str,
+    fusion: FusionMap | None,
+    vehicles: dict[str, Any],
+    daemons: set[str],
+    return_requested: bool,
+    counters: Mapping[str, int],
+) -> dict[str, Any]:
+    """One node's whole report; ``fusion`` None: an observer that has not learnt the grid."""
+    return {
+        "node": node,
+        "vehicle_id": vehicle_id,
+        "mode": mode,
+        "vehicles": vehicles,
+        "daemons": sorted(daemons),
+        "shape": list(fusion.shape) if fusion is not None else None,
+        "num_agents": fusion.num_agents if fusion is not None else None,
+        "explored_cells": int(fusion.explored.sum()) if fusion is not None else 0,
+        "cells": fusion.explored.size if fusion is not None else 0,
+        "return_requested": return_requested,
+        "counters": dict(counters),
     }
