@@ -46,7 +46,7 @@ from uavfleet.onboard.navigator import Navigator
 from uavfleet.onboard.phases import FlightPhase, PhaseMachine
 from uavfleet.onboard.pilot import Pilot
 from uavfleet.onboard.protocols import AreaLike, MeshLike, VehicleLike
-from uavfleet.onboard.sensor import sensed_obstacles
+from uavfleet.onboard.sensor import fresh_scan, sensed_obstacles
 from uavfleet.onboard.settings import AgentConfig, FlightSettings, FlightSummary
 from uavfleet.onboard.watchdog import Watchdog
 
@@ -303,23 +303,15 @@ class Agent:
         self._publish()
 
     async def _sense(self, cell: Cell) -> None:
-        """Record the obstacles a proximity scan taken over ``cell`` shows within the sense
-        radius. Only a scan received after arrival counts (an older one was taken on the way);
-        a vehicle that never sent one has no sensor, and one that falls silent is logged."""
-        tel = self.vehicle.telemetry
-        if tel.latest.proximity is None:
-            return
-        since = time.monotonic()
+        """Record the obstacles a fresh proximity scan over ``cell`` shows within the sense
+        radius (:func:`~uavfleet.onboard.sensor.fresh_scan`); a silent sensor is logged."""
         try:
-            t = await tel.wait_for(
-                lambda t: t.proximity is not None and t.proximity.time_s >= since,
-                what="a proximity scan",
-                timeout_s=self.fs.sense_timeout_s,
-            )
+            t = await fresh_scan(self.vehicle.telemetry, self.fs.sense_timeout_s)
         except UavfleetError as exc:
             self.flog.write("sense", cell=cell, error=str(exc))
             return
-        assert t.proximity is not None
+        if t is None or t.proximity is None:
+            return
         found = sensed_obstacles(
             self.mesh.fusion.obstacles,
             t.proximity,

@@ -11,12 +11,14 @@ some UAV sees it.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import numpy.typing as npt
 
 from uavfleet.core.sensing import sense_cells
-from uavfleet.mavlink.telemetry import ProximityScan
-from uavfleet.onboard.protocols import AreaLike
+from uavfleet.mavlink.telemetry import ProximityScan, Telemetry
+from uavfleet.onboard.protocols import AreaLike, TelemetryLike
 
 
 def hit_cells(
@@ -59,3 +61,17 @@ def sensed_obstacles(
     adds to a map that knows ``known`` (left unchanged: the mesh records and publishes them)."""
     hits = hit_cells(scan, position[0], position[1], area)
     return sense_cells(known.copy(), np.array(hits, dtype=np.intp).reshape(-1, 2), cell, radius)
+
+
+async def fresh_scan(telemetry: TelemetryLike, timeout_s: float) -> Telemetry | None:
+    """The first telemetry whose proximity scan was taken from now on (an older one was taken on
+    the way); None for a vehicle that never sent one (it has no sensor). A sensor silent for
+    ``timeout_s`` raises the telemetry's wait error."""
+    if telemetry.latest.proximity is None:
+        return None
+    since = time.monotonic()
+    return await telemetry.wait_for(
+        lambda t: t.proximity is not None and t.proximity.time_s >= since,
+        what="a proximity scan",
+        timeout_s=timeout_s,
+    )
