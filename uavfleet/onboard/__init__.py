@@ -1,26 +1,6 @@
-"""The onboard side: the policy runtime and the per-vehicle agent.
+"""The onboard side: what runs on a vehicle (the policy runtime, the decider, the agent).
 
-Kept light on purpose: importing this package does not import torch. ``PolicyRuntime`` is
-loaded from :mod:`uavfleet.onboard.runtime` on first use; ``PolicyError`` and ``PolicyCard``
-come from the torch-free :mod:`uavfleet.core.card`.
+Kept light on purpose: importing this package does not import torch. Import what you need from
+its modules: the policy runtime from :mod:`uavfleet.onboard.runtime` (the one flight module that
+imports torch), cards and ``PolicyError`` from the torch-free :mod:`uavfleet.core.card`.
 """
-
-from __future__ import annotations
-
-from typing import Any
-
-_LAZY = {"PolicyRuntime", "PolicyError", "PolicyCard"}
-
-__all__ = sorted(_LAZY)
-
-
-def __getattr__(name: str) -> Any:
-    if name == "PolicyRuntime":
-        from uavfleet.onboard import runtime
-
-        return runtime.PolicyRuntime
-    if name in _LAZY:
-        from uavfleet.core import card
-
-        return getattr(card, name)
-    raise AttributeError(f"module 'uavfleet.onboard' has no attribute {name!r}")
