@@ -30,6 +30,7 @@ import pytest
 
 from tests.cli_run import ROOT, cli_env, uavfleet
 from uavfleet.cli import COMMANDS, command_parser
+from uavfleet.core.ports import free_port
 
 pytestmark = pytest.mark.slow
 
@@ -102,12 +103,6 @@ def _workspace(made: dict[str, Path], where: str, factory: pytest.TempPathFactor
     return made[where]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _command(words: list[str]) -> str:
     return (
         "mesh " + words[2]
@@ -169,12 +164,13 @@ def test_documented_command_works(
 def _free_listen(endpoint: str) -> str:
     kind, _, rest = endpoint.partition(":")
     host = rest.rpartition(":")[0]
-    return f"{kind}:{host}:{_free_port()}"
+    sock = socket.SOCK_DGRAM if kind.startswith("udp") else socket.SOCK_STREAM
+    return f"{kind}:{host}:{free_port(sock)}"
 
 
 def _run_daemon(args: list[str], where: str, line: str, scratch: Path) -> None:
     """The daemon as documented (on a free port), until it is ready; SIGTERM stops it with 0."""
-    port = _free_port()
+    port = free_port()
     args = [re.sub(r"127\.0\.0\.1:\d+", f"127.0.0.1:{port}", a) for a in args]
     with subprocess.Popen(
         [sys.executable, "-m", "uavfleet", "mesh", *args],
