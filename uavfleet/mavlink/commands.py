@@ -14,8 +14,9 @@ telemetry predicate) decides the rest:
   command is sent again.
 
 A refusal otherwise is final (:class:`CommandError`); no answer at all is :class:`CommandTimeout`
-(or :class:`ConnectionTimeout` when the vehicle accepted but never showed the effect). Callers ask
-once; nothing above the facade retries.
+(or :class:`ConnectionTimeout` when the vehicle accepted but never showed the effect). The
+request/answer protocols (fence items, parameters) resend through :meth:`Commander.exchange` under
+the same policy. Callers ask once; nothing above the facade retries.
 """
 
 from __future__ import annotations
@@ -151,6 +152,25 @@ class Commander:
                 f"(after {sent} attempt(s))"
             )
         raise CommandTimeout(name, sent)
+
+    async def exchange(
+        self, send: Message, want: str, match: Callable[[Message], bool], what: str
+    ) -> Message:
+        """The request/answer protocols (mission items, parameters) under the same policy: send
+        ``send`` until a ``want`` message (types joined by ``|``) that ``match`` accepts comes
+        back, one ``ack_timeout_s`` per copy, ``attempts`` copies (10 when unbounded)."""
+        kinds = want.split("|")
+        attempts = self.policy.attempts or 10
+        for _ in range(attempts):
+            self.link.send(send)
+            try:
+                return await self.link.wait_for(
+                    lambda m: m.get_type() in kinds and match(m),
+                    timeout_s=self.policy.ack_timeout_s,
+                )
+            except ConnectionTimeout:
+                continue
+        raise ConnectionTimeout(f"{what}: no answer after {attempts} attempt(s)")
 
     async def _ack(self, target: int, command: int, timeout_s: float) -> Message | None:
         """The COMMAND_ACK for ``command`` (IN_PROGRESS extends the wait); None if none came."""

@@ -2,12 +2,12 @@
 
 Uploaded over the mission protocol as ``MAV_MISSION_TYPE_FENCE`` (MISSION_COUNT, then the
 vehicle asks for each MISSION_ITEM_INT, then MISSION_ACK), read back the same way to verify it,
-and switched on with ``FENCE_ALT_MAX`` / ``FENCE_ENABLE`` (PARAM_SET, echoed in PARAM_VALUE)
-and ``MAV_CMD_DO_FENCE_ENABLE``. An inclusion polygon is a run of
+and switched on with ``FENCE_ALT_MAX`` / ``FENCE_ENABLE`` (set through ``vehicle.params``) and
+``MAV_CMD_DO_FENCE_ENABLE``. An inclusion polygon is a run of
 ``MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION`` items whose param1 is its vertex count; an
 exclusion polygon likewise with ``..._EXCLUSION``: the form ArduPilot (4.0+) and PX4 both take.
 The ArduPilot path is tested against the mock; the PX4 one (its parameter names) is not.
-Each step is resent under the facade's one retry policy (its ack timeout and attempts).
+Each step is resent under the facade's one retry policy (:meth:`Commander.exchange`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 from uavfleet.mavlink.codec import Message, dialect
 from uavfleet.mavlink.commands import Commander, CommandResult
-from uavfleet.mavlink.errors import ConnectionTimeout, MavlinkError
+from uavfleet.mavlink.errors import MavlinkError
+from uavfleet.mavlink.params import Params
 
 FENCE: int = dialect.MAV_MISSION_TYPE_FENCE
 INCLUSION: int = dialect.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
@@ -52,28 +53,10 @@ def fence_items(polygons: Sequence[FencePolygon]) -> list[tuple[int, int, int, i
 class Fence:
     """``vehicle.fence``: upload, read back, enable."""
 
-    def __init__(self, commander: Commander) -> None:
+    def __init__(self, commander: Commander, params: Params) -> None:
         self._cmd = commander
+        self._params = params
         self.link = commander.link
-
-    def _attempts(self) -> int:
-        return self._cmd.policy.attempts or 10
-
-    async def _exchange(
-        self, send: Message, want: str, match: Callable[[Message], bool], what: str
-    ) -> Message:
-        """Send ``send`` until a ``want`` message that ``match(msg)`` accepts comes back."""
-        timeout_s = self._cmd.policy.ack_timeout_s
-        for _ in range(self._attempts()):
-            self.link.send(send)
-            try:
-                return await self.link.wait_for(
-                    lambda m: m.get_type() in want.split("|") and match(m),
-                    timeout_s=timeout_s,
-                )
-            except ConnectionTimeout:
-                continue
-        raise ConnectionTimeout(f"{what}: no answer after {self._attempts()} attempt(s)")
 
     def _ours(self, m: Message) -> bool:
         return m.get_srcSystem() == self._target and getattr(m, "mission_type", FENCE) == FENCE
@@ -90,7 +73,7 @@ class Fence:
         self._target = self._cmd.require("fence upload")
         items = fence_items(polygons)
         mav, comp = self.link.mav, self._cmd.component
-        reply = await self._exchange(
+        reply = await self._cmd.exchange(
             mav.mission_count_encode(self._target, comp, len(items), FENCE),
             "MISSION_REQUEST_INT|MISSION_REQUEST|MISSION_ACK",
             self._ours,
@@ -101,7 +84,7 @@ class Fence:
             if not 0 <= seq < len(items):
                 raise FenceError(f"fence upload: the vehicle asked for item {seq} of {len(items)}")
             command, count, lat, lon = items[seq]
-            reply = await self._exchange(
+            reply = await self._cmd.exchange(
                 mav.mission_item_int_encode(
                     self._target,
                     comp,
@@ -133,7 +116,7 @@ class Fence:
         """The fence the vehicle holds, read back item by item."""
         self._target = self._cmd.require("fence download")
         mav, comp = self.link.mav, self._cmd.component
-        count = await self._exchange(
+        count = await self._cmd.exchange(
             mav.mission_request_list_encode(self._target, comp, FENCE),
             "MISSION_COUNT",
             self._ours,
@@ -141,7 +124,7 @@ class Fence:
         )
         items = []
         for seq in range(int(count.count)):
-            item = await self._exchange(
+            item = await self._cmd.exchange(
                 mav.mission_request_int_encode(self._target, comp, seq, FENCE),
                 "MISSION_ITEM_INT",
                 self._item(seq),
@@ -153,26 +136,10 @@ class Fence:
         )
         return _polygons(items)
 
-    async def set_param(self, name: str, value: float) -> None:
-        """PARAM_SET until the vehicle echoes the value back."""
-        self._target = self._cmd.require(f"set {name}")
-        await self._exchange(
-            self.link.mav.param_set_encode(
-                self._target,
-                self._cmd.component,
-                name.encode(),
-                value,
-                dialect.MAV_PARAM_TYPE_REAL32,
-            ),
-            "PARAM_VALUE",
-            lambda m: m.param_id == name and abs(m.param_value - value) < 1e-3,
-            f"set {name}",
-        )
-
     async def enable(self, alt_max_m: float) -> CommandResult:
         """Altitude ceiling, FENCE_ENABLE, then MAV_CMD_DO_FENCE_ENABLE (as a GCS does)."""
-        await self.set_param("FENCE_ALT_MAX", alt_max_m)
-        await self.set_param("FENCE_ENABLE", 1.0)
+        await self._params.set("FENCE_ALT_MAX", alt_max_m)
+        await self._params.set("FENCE_ENABLE", 1.0)
         return await self._cmd.run("enable the fence", dialect.MAV_CMD_DO_FENCE_ENABLE, 1)
 
     async def install(self, polygons: Sequence[FencePolygon], alt_max_m: float) -> float:

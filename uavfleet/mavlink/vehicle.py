@@ -7,7 +7,9 @@ splits its plugins.
   land, return to launch, speed;
 - ``vehicle.fence`` (:class:`~uavfleet.mavlink.fence.Fence`): the autopilot's geofence, uploaded
   over the mission protocol, read back and enabled;
-- the commands of all three go through ONE retry policy
+- ``vehicle.params`` (:class:`~uavfleet.mavlink.params.Params`): autopilot parameters, read and
+  set;
+- the commands of all four go through ONE retry policy
   (:class:`~uavfleet.mavlink.commands.RetryPolicy`) and come back as typed
   :class:`~uavfleet.mavlink.commands.CommandResult` values.
 
@@ -30,6 +32,7 @@ from uavfleet.mavlink.errors import MavlinkError
 from uavfleet.mavlink.feed import TelemetryFeed
 from uavfleet.mavlink.fence import Fence
 from uavfleet.mavlink.link import MavlinkLink
+from uavfleet.mavlink.params import Params
 from uavfleet.mavlink.telemetry import GpsFix, Telemetry
 
 log = logging.getLogger(__name__)
@@ -116,7 +119,8 @@ class Vehicle:
             alt_tolerance_m=alt_tolerance_m,
             resend_target_s=resend_target_s,
         )
-        self.fence = Fence(self.commands)
+        self.params = Params(self.commands)
+        self.fence = Fence(self.commands, self.params)
         self._remove_handler = link.add_handler(self._on_message)
 
     @property
