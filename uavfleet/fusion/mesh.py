@@ -20,7 +20,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-from collections.abc import Callable, Generator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,6 +28,7 @@ import zenoh
 
 from uavfleet.core.fusion import FusionMap
 from uavfleet.core.grid import Cell
+from uavfleet.core.opening import Opening
 from uavfleet.fusion import codec
 from uavfleet.fusion.claims import ClaimTable
 from uavfleet.fusion.codec import (
@@ -58,26 +59,6 @@ class PeerInfo:
     state: VehicleState
     last_seen_s: float
     alive: bool
-
-
-class _Opener:
-    """``await Mesh.open(cfg)`` or ``async with Mesh.open(cfg) as mesh``."""
-
-    def __init__(self, config: MeshConfig, initial: FusionMap | None) -> None:
-        self._config = config
-        self._initial = initial
-        self._mesh: Mesh | None = None
-
-    def __await__(self) -> Generator[Any, None, Mesh]:
-        return Mesh._start(self._config, self._initial).__await__()
-
-    async def __aenter__(self) -> Mesh:
-        self._mesh = await Mesh._start(self._config, self._initial)
-        return self._mesh
-
-    async def __aexit__(self, *exc: object) -> None:
-        if self._mesh is not None:
-            await self._mesh.close()
 
 
 class Mesh:
@@ -117,9 +98,10 @@ class Mesh:
     # ------------------------------------------------------------------ lifecycle
 
     @staticmethod
-    def open(config: MeshConfig, *, initial: FusionMap | None = None) -> _Opener:
-        """Join the mesh; ``initial`` seeds the fused map (the daemon's stored copy)."""
-        return _Opener(config, initial)
+    def open(config: MeshConfig, *, initial: FusionMap | None = None) -> Opening[Mesh]:
+        """Join the mesh: ``await Mesh.open(cfg)`` or ``async with Mesh.open(cfg) as mesh``;
+        ``initial`` seeds the fused map (the daemon's stored copy)."""
+        return Opening(lambda: Mesh._start(config, initial))
 
     @classmethod
     async def _start(cls, config: MeshConfig, initial: FusionMap | None) -> Mesh:

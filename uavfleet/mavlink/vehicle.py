@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Awaitable, Callable, Generator
 from typing import Any
 
+from uavfleet.core.opening import Opening
 from uavfleet.mavlink.action import Action
 from uavfleet.mavlink.codec import Message, dialect
 from uavfleet.mavlink.commands import Commander, RetryPolicy
@@ -48,28 +48,6 @@ _STREAM_RATES_HZ: dict[str, float] = {
     "EXTENDED_SYS_STATE": 2.0,
     "BATTERY_STATUS": 1.0,
 }
-
-
-class _Connecting:
-    """What :meth:`Vehicle.connect` returns: ``await`` it, or use it as ``async with``."""
-
-    def __init__(self, opener: Callable[[], Awaitable[Vehicle]]) -> None:
-        self._opener = opener
-        self._vehicle: Vehicle | None = None
-
-    def __await__(self) -> Generator[Any, None, Vehicle]:
-        return self._open().__await__()
-
-    async def _open(self) -> Vehicle:
-        self._vehicle = await self._opener()
-        return self._vehicle
-
-    async def __aenter__(self) -> Vehicle:
-        return await self._open()
-
-    async def __aexit__(self, *exc: object) -> None:
-        if self._vehicle is not None:
-            await self._vehicle.close()
 
 
 class Vehicle:
@@ -138,7 +116,7 @@ class Vehicle:
         signing_key: bytes | None = None,
         target_system: int | None = None,
         **options: Any,
-    ) -> _Connecting:
+    ) -> Opening[Vehicle]:
         """Open the link and wrap it: ``v = await Vehicle.connect(...)`` or
         ``async with Vehicle.connect(...) as v``. The default source ids are those of an onboard
         computer (component 191); ``options`` go to :class:`Vehicle` (timeouts, tolerances)."""
@@ -152,7 +130,7 @@ class Vehicle:
             )
             return cls(link, target_system=target_system, **options)
 
-        return _Connecting(opener)
+        return Opening(opener)
 
     async def close(self) -> None:
         """End the telemetry streams and close the link (if this vehicle opened it)."""
