@@ -18,7 +18,8 @@ from uavfleet.fusion.codec import (
 )
 from uavfleet.fusion.config import MeshConfig, MeshError, SessionError
 from uavfleet.fusion.keys import KeyFileError, MissionKeys, load_mission_key
-from uavfleet.fusion.mesh import Mesh, PeerInfo
+from uavfleet.fusion.mesh import Mesh
+from uavfleet.fusion.status import PeerInfo
 
 __all__ = [
     "SCHEMA_VERSION",

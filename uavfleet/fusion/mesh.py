@@ -21,7 +21,6 @@ import asyncio
 import contextlib
 import logging
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import zenoh
@@ -47,18 +46,9 @@ from uavfleet.fusion.outbox import Outbox
 from uavfleet.fusion.query import query_bodies
 from uavfleet.fusion.replica import MapReplica
 from uavfleet.fusion.session import AsyncSession
-from uavfleet.fusion.status import node_report, vehicle_rows
+from uavfleet.fusion.status import PeerInfo, node_report, vehicle_rows
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True, slots=True)
-class PeerInfo:
-    """What this node knows of another vehicle. ``last_seen_s`` is ``time.monotonic()``."""
-
-    state: VehicleState
-    last_seen_s: float
-    alive: bool
 
 
 class Mesh:

@@ -1,15 +1,26 @@
-"""What a node reports (``Mesh.info``, served on ``info/<node>``, read by ``mesh status``): the
-vehicles it knows, its daemons, its map's size and its counters."""
+"""What a node knows and reports of the mesh: :class:`PeerInfo` (``Mesh.peers``) and the info
+document (``Mesh.info``, served on ``info/<node>``, read by ``mesh status``): the vehicles it
+knows, its daemons, its map's size and its counters."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 from uavfleet.core.fusion import FusionMap
 from uavfleet.core.grid import Cell
 from uavfleet.fusion.codec import VehicleState
+
+
+@dataclass(frozen=True, slots=True)
+class PeerInfo:
+    """What this node knows of another vehicle. ``last_seen_s`` is ``time.monotonic()``."""
+
+    state: VehicleState
+    last_seen_s: float
+    alive: bool
 
 
 def vehicle_row(
