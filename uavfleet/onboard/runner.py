@@ -68,8 +68,7 @@ def prepare_grid(
     from uavfleet.geo import load_area
 
     area = load_area(area_path, cell_size_m=cell_size_m)
-    rows, cols = area.shape
-    loaded.check_fits(rows, cols, uavs)
+    loaded.check_fits(*area.obstacles.shape, uavs)
     grid = make_grid(
         area.obstacles, area.base_cell, loaded.grid_shape, policy_name=f"policy {loaded.name}"
     )
