@@ -20,22 +20,20 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-from collections.abc import Callable, Generator, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import zenoh
 
 from uavfleet.core.fusion import FusionMap
 from uavfleet.core.grid import Cell
+from uavfleet.core.opening import Opening
 from uavfleet.fusion import codec
-from uavfleet.fusion import merge as maps
 from uavfleet.fusion.claims import ClaimTable
 from uavfleet.fusion.codec import (
     Claim,
     Command,
     CommandMsg,
-    DecodeError,
     Delta,
     Message,
     VehicleState,
@@ -46,39 +44,11 @@ from uavfleet.fusion.keys import MissionKeys
 from uavfleet.fusion.membership import Membership
 from uavfleet.fusion.outbox import Outbox
 from uavfleet.fusion.query import query_bodies
+from uavfleet.fusion.replica import MapReplica
 from uavfleet.fusion.session import AsyncSession
-from uavfleet.fusion.status import vehicle_rows
+from uavfleet.fusion.status import PeerInfo, node_report, vehicle_rows
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True, slots=True)
-class PeerInfo:
-    """What this node knows of another vehicle. ``last_seen_s`` is ``time.monotonic()``."""
-
-    state: VehicleState
-    last_seen_s: float
-    alive: bool
-
-
-class _Opener:
-    """``await Mesh.open(cfg)`` or ``async with Mesh.open(cfg) as mesh``."""
-
-    def __init__(self, config: MeshConfig, initial: FusionMap | None) -> None:
-        self._config = config
-        self._initial = initial
-        self._mesh: Mesh | None = None
-
-    def __await__(self) -> Generator[Any, None, Mesh]:
-        return Mesh._start(self._config, self._initial).__await__()
-
-    async def __aenter__(self) -> Mesh:
-        self._mesh = await Mesh._start(self._config, self._initial)
-        return self._mesh
-
-    async def __aexit__(self, *exc: object) -> None:
-        if self._mesh is not None:
-            await self._mesh.close()
 
 
 class Mesh:
@@ -89,22 +59,11 @@ class Mesh:
         self.keys = MissionKeys(config.mission)
         self._session = session
         self.node = f"v{config.vehicle_id}" if config.vehicle_id is not None else f"d{session.zid}"
-        if initial is None and config.shape is not None and config.num_agents is not None:
-            initial = FusionMap.empty(config.shape, config.num_agents)
-        if initial is not None and (
-            (config.shape is not None and initial.shape != config.shape)
-            or (config.num_agents is not None and initial.num_agents != config.num_agents)
-        ):
-            raise MeshError(
-                f"initial map is {initial.shape} for {initial.num_agents} agents; the mission is "
-                f"{config.shape} for {config.num_agents}"
-            )
-        self._fusion = initial
+        self._map = MapReplica(initial, config.shape, config.num_agents)
         self._states: dict[int, VehicleState] = {}
         self._membership = Membership(
-            self.node, self.silence_s, on_admit=self._admitted, on_lose=self._lost
+            self.node, config.silence_s, on_admit=self._admitted, on_lose=self._lost
         )
-        self.daemons: set[str] = set()
         self._claims = ClaimTable()
         self._changed_callbacks: list[Callable[[], None]] = []
         self._return_requested = False
@@ -122,8 +81,6 @@ class Mesh:
         self._intake = Intake(
             self.keys, config.key, config.vehicle_id, self.node, self.counters, self._route
         )
-        #: Bumped on every change to the fused map (the daemon persists when it moves).
-        self.version = 0
         self._push = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
         self._closed = False
@@ -131,9 +88,10 @@ class Mesh:
     # ------------------------------------------------------------------ lifecycle
 
     @staticmethod
-    def open(config: MeshConfig, *, initial: FusionMap | None = None) -> _Opener:
-        """Join the mesh; ``initial`` seeds the fused map (the daemon's stored copy)."""
-        return _Opener(config, initial)
+    def open(config: MeshConfig, *, initial: FusionMap | None = None) -> Opening[Mesh]:
+        """Join the mesh: ``await Mesh.open(cfg)`` or ``async with Mesh.open(cfg) as mesh``;
+        ``initial`` seeds the fused map (the daemon's stored copy)."""
+        return Opening(lambda: Mesh._start(config, initial))
 
     @classmethod
     async def _start(cls, config: MeshConfig, initial: FusionMap | None) -> Mesh:
@@ -185,14 +143,17 @@ class Mesh:
 
     @property
     def has_map(self) -> bool:
-        return self._fusion is not None
+        return self._map.has_map
 
     @property
     def fusion(self) -> FusionMap:
         """This node's fused map (changed in place on the loop thread only)."""
-        if self._fusion is None:
-            raise MeshError("this observer has not learnt the grid yet (no map received)")
-        return self._fusion
+        return self._map.fusion
+
+    @property
+    def version(self) -> int:
+        """Bumped on every change to the fused map (the daemon persists when it moves)."""
+        return self._map.version
 
     def _vehicle(self) -> int:
         if self.config.vehicle_id is None:
@@ -206,7 +167,7 @@ class Mesh:
     def record_visits(self, cells: Sequence[tuple[int, int]]) -> int:
         """Several visits in one delta message; returns how many cells were new to this map."""
         vid = self._vehicle()
-        new, body = maps.record_visits(self.fusion, vid, cells)
+        new, body = self._map.record_visits(vid, cells)
         self._publish_delta(vid, body)
         return new
 
@@ -214,34 +175,17 @@ class Mesh:
         """Obstacles this vehicle sensed (e.g. from :meth:`FusionMap.sense`'s result): OR them
         into its map and publish the new ones in one signed delta; returns how many were new."""
         vid = self._vehicle()
-        new, body = maps.record_obstacles(self.fusion, cells)
+        new, body = self._map.record_obstacles(cells)
         self._publish_delta(vid, body)
         return new
 
     def _publish_delta(self, vid: int, body: Delta | None) -> None:
         if body is not None:
-            self.version += 1
             self._outbox.put(self.keys.delta(vid), body)
 
     def merge(self, other: FusionMap) -> bool:
         """Fold a map in (e.g. from the daemon's store); True if anything changed."""
-        if self._fusion is None:
-            self._fusion = other.copy()
-            self.version += 1
-            return True
-        changed = maps.would_change(self._fusion, other)
-        if changed:
-            self._fusion.merge(other)
-            self.version += 1
-        return changed
-
-    def _merge_delta(self, sender: int, delta: Delta) -> bool:
-        if self._fusion is None:  # an observer learns the grid from the first message
-            self._fusion = FusionMap.empty(delta.shape, delta.num_agents)
-        changed = maps.apply_delta(self._fusion, sender, delta)
-        if changed:
-            self.version += 1
-        return changed
+        return self._map.merge(other)
 
     async def sync(self) -> int:
         """Query every node's snapshot and merge the replies; returns how many were merged."""
@@ -261,8 +205,8 @@ class Mesh:
                 async with asyncio.timeout(self.config.snapshot_period_s):
                     await self._push.wait()
             self._push.clear()
-            if self._fusion is not None:
-                self._outbox.put(self.keys.snapshot(self.node), self._fusion)
+            if self._map.has_map:
+                self._outbox.put(self.keys.snapshot(self.node), self._map.fusion)
                 self.counters["snapshots_sent"] += 1
             self._membership.lapse_silent()
 
@@ -337,7 +281,7 @@ class Mesh:
 
     def on_member_lost(self, callback: Callable[[int], None]) -> None:
         """``callback(vehicle_id)`` on the loop when a member's liveliness token goes or it has
-        been silent for :attr:`silence_s`."""
+        been silent for the config's ``silence_s``."""
         self._membership.lost_callbacks.append(callback)
 
     def on_member_joined(self, callback: Callable[[int], None]) -> None:
@@ -347,19 +291,15 @@ class Mesh:
         """``callback()`` on the loop whenever a received delta or snapshot changed the map."""
         self._changed_callbacks.append(callback)
 
+    @property
+    def daemons(self) -> set[str]:
+        """The map-sharing daemons this node sees (their node names)."""
+        return set(self._membership.daemons)
+
     def _on_alive(self, key: str, alive: bool) -> None:
         vid = self.keys.vehicle_of(key)
-        if vid is None or vid == self.config.vehicle_id:
-            return
-        if alive and vid not in self._membership.tokens:
-            self.push_snapshot()  # signed: lets it hear us; anti-entropy for what it missed
-        self._membership.token(vid, alive)
-
-    @property
-    def silence_s(self) -> float:
-        """A member that sends nothing this long is lost: three missed snapshot pushes plus
-        the link lease (like the lease, set ``snapshot_period_s`` fleet-wide)."""
-        return 3 * self.config.snapshot_period_s + self.config.lease_s
+        if vid is not None and vid != self.config.vehicle_id and self._membership.token(vid, alive):
+            self.push_snapshot()
 
     def _admitted(self, vid: int) -> None:
         self._claims.set_alive(vid, True)
@@ -371,13 +311,8 @@ class Mesh:
 
     def _on_daemon(self, key: str, alive: bool) -> None:
         node = key.rsplit("/", 1)[-1]
-        if node == self.node:
-            return
-        if alive and node not in self.daemons:
-            self.daemons.add(node)
+        if node != self.node and self._membership.daemon(node, alive):
             self.push_snapshot()
-        elif not alive:
-            self.daemons.discard(node)
 
     # ------------------------------------------------------------------ receiving
 
@@ -400,15 +335,11 @@ class Mesh:
         """Apply a message that passed the intake's checks; True if it changed the map."""
         body = msg.body
         if isinstance(body, Delta):
-            changed = self._merge_delta(msg.sender, body)
+            changed = self._map.merge_delta(msg.sender, body)
             self.counters["deltas_merged"] += 1
             return changed
         if isinstance(body, FusionMap):
-            if self._fusion is not None and (
-                body.shape != self._fusion.shape or body.num_agents != self._fusion.num_agents
-            ):
-                raise DecodeError("shape", f"snapshot {body.shape}x{body.num_agents}")
-            changed = self.merge(body)
+            changed = self._map.merge_snapshot(body)
             self.counters["snapshots_merged"] += 1
             return changed
         if isinstance(body, VehicleState):
@@ -425,32 +356,29 @@ class Mesh:
     # ------------------------------------------------------------------ serving
 
     def _on_snapshot_query(self, query: zenoh.Query) -> None:
-        if self._fusion is None:
+        if not self._map.has_map:
             return
-        query.reply(self.keys.snapshot(self.node), self._outbox.encode(self._fusion))
+        query.reply(self.keys.snapshot(self.node), self._outbox.encode(self._map.fusion))
         self.counters["queries_answered"] += 1
 
     def info(self) -> dict[str, Any]:
         """This node's view: members, last seen, map size, counters (for ``mesh status``)."""
-        explored = int(self._fusion.explored.sum()) if self._fusion is not None else 0
-        cells = self._fusion.explored.size if self._fusion is not None else 0
         members, seen = self._membership.members, self._intake.last_seen
         vehicles = vehicle_rows(
             (set(seen) | members) - {codec.SENDER_INFRA}, self._states, seen, members, self.claim_of
         )
-        return {
-            "node": self.node,
-            "vehicle_id": self.config.vehicle_id,
-            "mode": self.config.mode,
-            "vehicles": vehicles,
-            "daemons": sorted(self.daemons),
-            "shape": list(self._fusion.shape) if self._fusion is not None else None,
-            "num_agents": self._fusion.num_agents if self._fusion is not None else None,
-            "explored_cells": explored,
-            "cells": cells,
-            "return_requested": self._return_requested,
-            "counters": dict(self.counters, callback_errors=self._session.stats.callback_errors),
-        }
+        counters = dict(self.counters, callback_errors=self._session.stats.callback_errors)
+        fusion = self._map.fusion if self._map.has_map else None
+        return node_report(
+            self.node,
+            self.config.vehicle_id,
+            self.config.mode,
+            fusion,
+            vehicles,
+            self.daemons,
+            self._return_requested,
+            counters,
+        )
 
     def _on_info_query(self, query: zenoh.Query) -> None:
         query.reply(self.keys.info(self.node), self._outbox.encode(self.info()))
