@@ -146,3 +146,49 @@ def test_config_arch_key():
         from_dict({**base, "arch": "mlp"})
     with pytest.raises(ConfigError, match="mappo"):
         from_dict({**base, "arch": "field", "mode": "mappo", "shared_trunk": False})
+
+
+def _batch(rng: np.random.Generator, shape: tuple[int, int], rows: int) -> torch.Tensor:
+    obstacles = _rooms(rng, *shape)
+    free = np.argwhere(~obstacles)
+    explored = rng.random(shape) < 0.4
+    xs = []
+    for _ in range(rows // 3):
+        picks = rng.choice(len(free), size=3, replace=False)
+        xs.append(_obs(obstacles, explored, [tuple(free[i]) for i in picks]))
+    return torch.from_numpy(np.concatenate(xs))
+
+
+def test_a_batch_planned_in_slices_or_ahead_gives_the_same_logits():
+    # Training plans its batch once per update, in slices of PLAN_CHUNK rows; flight plans one
+    # row at a time. The planning is the same function of the observation, bit for bit; the
+    # learned layers round differently only with the batch's size.
+    torch.manual_seed(0)
+    net = FieldNet(5).eval()
+    x = _batch(np.random.default_rng(3), (17, 23), 3 * 50)  # 150 rows: three slices
+    with torch.no_grad():
+        whole = net(x)
+        planned = net.plan_flat(x)
+        assert torch.equal(net.forward_planned(planned), whole)
+        net.plan_chunk = 1000
+        assert torch.equal(net.plan_flat(x), planned)
+        rows = torch.cat([net.plan_flat(x[i : i + 1]) for i in range(150)])
+        assert torch.equal(rows, planned)
+        torch.testing.assert_close(torch.cat([net(x[i : i + 1]) for i in range(150)]), whole)
+
+
+def test_the_trainer_reads_planned_rows_as_it_reads_observations():
+    from uavfleet.train.agents import MultiAgentNets
+
+    cfg = from_dict(
+        {"env": ["random:12x12:0.1:3"], "arch": "field", "hidden": [32], "shared_trunk": True}
+    )
+    nets = MultiAgentNets(cfg, (7, 12, 12), None)
+    assert nets.plannable
+    obs = _batch(np.random.default_rng(4), (12, 12), 3 * 10).reshape(10, 3, 7, 12, 12)
+    with torch.no_grad():
+        logits, values = nets.evaluate(obs, None)
+        planned_logits, planned_values = nets.evaluate(nets.plan(obs), None, planned=True)
+    assert torch.equal(planned_logits, logits) and torch.equal(planned_values, values)
+    conv = MultiAgentNets(from_dict({"env": ["random:12x12:0.1:3"]}), (7, 12, 12), None)
+    assert not conv.plannable

@@ -23,6 +23,7 @@ import torch
 from torch import nn
 
 from uavfleet.train.config import ConfigError, TrainConfig
+from uavfleet.train.fieldnet import FieldNet
 from uavfleet.train.networks import ConvNet, make_actor, make_critic, make_value_head
 
 
@@ -73,6 +74,9 @@ class MultiAgentNets(nn.Module):
         self.central = cfg.mode == "mappo"
         self.share_experience = cfg.share_experience
         self.channels_last = cfg.channels_last
+        self.plannable = all(isinstance(net, FieldNet) for net in [*self.actors, *self.critics])
+        """every network is a field network: :meth:`plan` can do their weightless planning
+        once for all of them (the ``planned`` calls below then read its rows)"""
         if cfg.channels_last:
             self.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
 
@@ -81,67 +85,93 @@ class MultiAgentNets(nn.Module):
             return x.contiguous(memory_format=torch.channels_last)
         return x
 
-    def _run(self, net: nn.Module, x: torch.Tensor) -> torch.Tensor:
-        """``net`` on ``x [..., C, H, W]`` -> ``[..., out]``."""
+    def plan(self, obs: torch.Tensor) -> torch.Tensor:
+        """``obs [..., C, H, W]`` (float) -> the planned rows ``[..., P]`` that the calls below
+        take with ``planned=True`` (only when :attr:`plannable`)."""
+        rows = cast(FieldNet, self.actors[0]).plan_flat(obs.reshape(-1, *obs.shape[-3:]))
+        return rows.reshape(*obs.shape[:-3], -1)
+
+    def _run(self, net: nn.Module, x: torch.Tensor, planned: bool = False) -> torch.Tensor:
+        """``net`` on ``x [..., C, H, W]`` (or planned rows ``[..., P]``) -> ``[..., out]``."""
+        if planned:
+            y: torch.Tensor = cast(FieldNet, net).forward_planned(x.reshape(-1, x.shape[-1]))
+            return y.reshape(*x.shape[:-1], y.shape[-1])
         lead = x.shape[:-3]
-        y: torch.Tensor = net(self._fmt(x.reshape(-1, *x.shape[-3:])))
+        y = net(self._fmt(x.reshape(-1, *x.shape[-3:])))
         return y.reshape(*lead, y.shape[-1])
 
     def _both(
-        self, k: int, x: torch.Tensor, detach_trunk: bool = False
+        self, k: int, x: torch.Tensor, detach_trunk: bool = False, planned: bool = False
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Logits and value of actor k with its value head (shared trunk), ``x [..., C, H, W]``;
-        ``detach_trunk``: the value loss trains the head only, not the actor's features."""
-        lead = x.shape[:-3]
-        actor = cast(ConvNet, self.actors[k])
-        f = actor.features(self._fmt(x.reshape(-1, *x.shape[-3:])))
-        logits = actor.out_layer()(f)
+        """Logits and value of actor k with its value head (shared trunk), ``x [..., C, H, W]``
+        (or planned rows); ``detach_trunk``: the value loss trains the head only, not the
+        actor's features."""
+        if planned:
+            lead = x.shape[:-1]
+            f = cast(FieldNet, self.actors[k]).features_planned(x.reshape(-1, x.shape[-1]))
+        else:
+            lead = x.shape[:-3]
+            f = cast(ConvNet, self.actors[k]).features(self._fmt(x.reshape(-1, *x.shape[-3:])))
+        logits = cast(ConvNet, self.actors[k]).out_layer()(f)
         value = self.value_heads[k](f.detach() if detach_trunk else f)
         return logits.reshape(*lead, -1), value.reshape(lead)
 
-    def logits(self, obs: torch.Tensor) -> torch.Tensor:
+    def logits(self, obs: torch.Tensor, planned: bool = False) -> torch.Tensor:
         """Own-policy logits ``[M, N, 5]``: actor k on agent k (or the one actor on all)."""
         if len(self.actors) == 1:
-            return self._run(self.actors[0], obs)
-        return torch.stack([self._run(a, obs[:, k]) for k, a in enumerate(self.actors)], dim=1)
+            return self._run(self.actors[0], obs, planned)
+        return torch.stack(
+            [self._run(a, obs[:, k], planned) for k, a in enumerate(self.actors)], dim=1
+        )
 
     def values(self, obs: torch.Tensor, state: torch.Tensor | None) -> torch.Tensor:
         """Own-critic values ``[M, N]``."""
         return self.logits_and_values(obs, state)[1]
 
     def logits_and_values(
-        self, obs: torch.Tensor, state: torch.Tensor | None, detach_trunk: bool = False
+        self,
+        obs: torch.Tensor,
+        state: torch.Tensor | None,
+        detach_trunk: bool = False,
+        planned: bool = False,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Own-policy logits ``[M, N, 5]`` and own-critic values ``[M, N]``."""
+        p = planned
         if self.shared_trunk:
             if len(self.actors) == 1:
-                return self._both(0, obs, detach_trunk)
-            pairs = [self._both(k, obs[:, k], detach_trunk) for k in range(len(self.actors))]
-            return torch.stack([p[0] for p in pairs], 1), torch.stack([p[1] for p in pairs], 1)
-        logits = self.logits(obs)
+                return self._both(0, obs, detach_trunk, p)
+            pairs = [self._both(k, obs[:, k], detach_trunk, p) for k in range(len(self.actors))]
+            return torch.stack([x[0] for x in pairs], 1), torch.stack([x[1] for x in pairs], 1)
+        logits = self.logits(obs, p)
         if self.central:
             assert state is not None
             return logits, self.critics[0](self._fmt(state))
         if len(self.critics) == 1:
-            return logits, self._run(self.critics[0], obs).squeeze(-1)
+            return logits, self._run(self.critics[0], obs, p).squeeze(-1)
         values = torch.stack(
-            [self._run(c, obs[:, k]).squeeze(-1) for k, c in enumerate(self.critics)], dim=1
+            [self._run(c, obs[:, k], p).squeeze(-1) for k, c in enumerate(self.critics)], dim=1
         )
         return logits, values
 
     def evaluate(
-        self, obs: torch.Tensor, state: torch.Tensor | None, detach_trunk: bool = False
+        self,
+        obs: torch.Tensor,
+        state: torch.Tensor | None,
+        detach_trunk: bool = False,
+        planned: bool = False,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """What the update trains: ``logits [M, K, N, 5]`` and ``values [M, K, N]``.
+        """What the update trains: ``logits [M, K, N, 5]`` and ``values [M, K, N]``; ``obs``
+        are :meth:`plan`'s rows when ``planned``.
 
         K is 1 (each agent's sample trains its own learner) unless experience is shared, in which
         case every learner k sees every agent's sample (K = N learners)."""
+        p = planned
         if not self.share_experience:
-            logits, values = self.logits_and_values(obs, state, detach_trunk)
+            logits, values = self.logits_and_values(obs, state, detach_trunk, p)
             return logits.unsqueeze(1), values.unsqueeze(1)
         if self.shared_trunk:
-            pairs = [self._both(k, obs, detach_trunk) for k in range(len(self.actors))]
-            return torch.stack([p[0] for p in pairs], 1), torch.stack([p[1] for p in pairs], 1)
-        logits = torch.stack([self._run(a, obs) for a in self.actors], dim=1)
-        values = torch.stack([self._run(c, obs).squeeze(-1) for c in self.critics], dim=1)
+            pairs = [self._both(k, obs, detach_trunk, p) for k in range(len(self.actors))]
+            return torch.stack([x[0] for x in pairs], 1), torch.stack([x[1] for x in pairs], 1)
+        logits = torch.stack([self._run(a, obs, p) for a in self.actors], dim=1)
+        values = torch.stack([self._run(c, obs, p).squeeze(-1) for c in self.critics], dim=1)
         return logits, values

@@ -24,6 +24,9 @@ from torch import Tensor, nn
 #: Per-action numbers (x 5 actions) and pooled numbers (see :meth:`FieldNet.inputs`).
 ACTION_FEATURES = 8
 POOLED_FEATURES = 7
+#: Rows planned at once: torch's cummin costs 2-3x more per element on batches of a few hundred
+#: rows than on 64 (one core, torch 2.13), so a training batch is planned in slices.
+PLAN_CHUNK = 64
 #: Channels of the egocentric crop: obstacle, teammates, explored, visitation, unexplored, mine,
 #: teammate distance (clamped).
 CROP_CHANNELS = 7
@@ -87,6 +90,7 @@ class FieldNet(nn.Module):
         if crop < 5 or crop % 2 == 0:
             raise ValueError(f"crop {crop} must be odd and at least 5")
         self.radius = rad = crop // 2
+        self.plan_chunk = PLAN_CHUNK
         # Constants of the crop (not weights: kept out of the state dict): the padding value of
         # each planned plane (obstacle 1, distances unreachable at run time, else 0), the
         # window's rows and columns, and the flat crop cells of WAIT, UP, DOWN, LEFT, RIGHT.
@@ -128,11 +132,34 @@ class FieldNet(nn.Module):
     def out_layer(self) -> nn.Module:
         return self.out
 
+    def plan_flat(self, x: torch.Tensor) -> torch.Tensor:
+        """:meth:`inputs` as one row per sample, ``[B, 7 * K * K + 5 * 8 + 7]``: what
+        :meth:`features_planned` reads. The planning has no weights, so a training update plans
+        its batch once and every epoch (and every network of the run) reuses it."""
+        crop, numbers = self.inputs(x)
+        return torch.cat([crop.flatten(1), numbers], dim=1)
+
+    def features_planned(self, planned: torch.Tensor) -> torch.Tensor:
+        """:meth:`features` from :meth:`plan_flat`'s rows."""
+        k = 2 * self.radius + 1
+        cells = CROP_CHANNELS * k * k
+        crop = planned[:, :cells].reshape(-1, CROP_CHANNELS, k, k)
+        y: torch.Tensor = self.trunk(torch.cat([self.conv(crop), planned[:, cells:]], dim=1))
+        return y
+
+    def forward_planned(self, planned: torch.Tensor) -> torch.Tensor:
+        """:meth:`forward` from :meth:`plan_flat`'s rows."""
+        out: torch.Tensor = self.out(self.features_planned(planned))
+        return out
+
     def inputs(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The crop ``[B, 7, K, K]`` and the numbers ``[B, 5 * 9 + 7]`` the learned part reads;
         planned without gradients."""
         with torch.no_grad():
-            return self._plan(x.float())
+            if x.shape[0] <= self.plan_chunk:
+                return self._plan(x.float())
+            parts = [self._plan(part.float()) for part in x.split(self.plan_chunk)]
+            return torch.cat([p[0] for p in parts]), torch.cat([p[1] for p in parts])
 
     def _plan(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         b, h, w = x.shape[0], x.shape[2], x.shape[3]

@@ -226,6 +226,13 @@ class Trainer:
         # flatten the batch: (T, B) -> S env-steps, agents stay a column axis
         n = cfg.num_agents
         b_obs = buf.obs.reshape(-1, *buf.obs.shape[2:])
+        # Field networks plan (weightless distance fields) once per update, not per epoch.
+        planned = nets.plannable
+        if planned:
+            b_obs = torch.cat(
+                [nets.plan(float_obs(b_obs[i : i + 256])) for i in range(0, len(b_obs), 256)]
+            )
+        obs_of = (lambda idx: b_obs[idx]) if planned else (lambda idx: float_obs(b_obs[idx]))
         b_states = None if buf.states is None else buf.states.reshape(-1, *buf.states.shape[2:])
         b_masks = buf.masks.reshape(-1, n, NUM_ACTIONS)
         b_actions = buf.actions.reshape(-1, n)
@@ -239,7 +246,7 @@ class Trainer:
             with torch.no_grad():
                 for lo in range(0, size, 1024):
                     sl = slice(lo, lo + 1024)
-                    logits, values = nets.evaluate(float_obs(b_obs[sl]), None)
+                    logits, values = nets.evaluate(obs_of(sl), None, planned=planned)
                     lp = _log_probs(logits, b_masks[sl].unsqueeze(1))
                     acts = b_actions[sl].unsqueeze(1).expand(-1, lp.shape[1], -1)
                     old_lp.append(lp.gather(-1, acts.unsqueeze(-1)).squeeze(-1))
@@ -261,7 +268,7 @@ class Trainer:
             for start in range(0, size, mb_envsteps):
                 mb_inds = order[start : start + mb_envsteps]
                 mb_states = None if b_states is None else b_states[mb_inds]
-                logits, newvalue = nets.evaluate(float_obs(b_obs[mb_inds]), mb_states, warmup)
+                logits, newvalue = nets.evaluate(obs_of(mb_inds), mb_states, warmup, planned)
                 mb_masks = b_masks[mb_inds].unsqueeze(1)
                 logp_all = _log_probs(logits, mb_masks)
                 mb_actions = b_actions[mb_inds].unsqueeze(1).expand(-1, logits.shape[1], -1)
