@@ -86,9 +86,11 @@ class CoverageEnv(ParallelEnv[AgentID, npt.NDArray[np.float32], int]):  # type: 
         else:
             self._episode += 1
         self._started = True
-        drawn = self.source.draw(0, self._episode, 1, self.np_random)
+        rngs, first = [self.np_random], np.zeros(1, dtype=np.int64)
+        typed = self.world.typed_generators(rngs)  # kept while the generator is
+        drawn = self.source.draw_many(first, np.array([self._episode]), 1, rngs, typed)
         # as flown: the obstacles hidden this episode are marked undeclared
-        self.scenario = self.world.load(0, drawn, self.np_random)
+        self.scenario = self.world.load_many(first, drawn, rngs, typed)[0]
         self.agents = list(self.possible_agents)
         self.last_metrics = None
         obs = self._obs()

@@ -590,6 +590,33 @@ def step(  # type: ignore[no-untyped-def]
     return True
 
 
+#: Counts of episode_counts before the per-agent cells: explored, overlapped (visited by more
+#: than one UAV), hidden obstacles, hidden obstacles found.
+COUNT_CELLS = 4
+
+
+@njit(cache=True, nogil=True)
+def episode_counts(envs, gt_explored, visited_by, free, declared, known, owner, out):  # type: ignore[no-untyped-def]
+    """The cell counts of ``World.episode_stats`` for environments ``envs`` into ``out int64
+    [k, COUNT_CELLS + N]``: the COUNT_CELLS counts, then the cells each agent covered first."""
+    hw = free.shape[1]
+    for k in range(envs.shape[0]):
+        b = envs[k]
+        for c in range(hw):
+            vb = visited_by[b, c]
+            out[k, 0] += gt_explored[b, c]
+            out[k, 1] += (vb & (vb - 1)) != 0  # several bits: several distinct UAVs
+            hidden = not free[b, c] and not declared[b, c]
+            out[k, 2] += hidden
+            if hidden:
+                for m in range(known.shape[1]):
+                    if known[b, m, c]:
+                        out[k, 3] += 1
+                        break
+            if owner[b, c] >= 0:
+                out[k, COUNT_CELLS + owner[b, c]] += 1
+
+
 @njit(cache=True, nogil=True)
 def map_tables(obstacles, base, nbr, dist, home):  # type: ignore[no-untyped-def]
     """Per-map tables from ``obstacles bool [H, W]`` and the base's flat cell: ``nbr [HW, 5]``

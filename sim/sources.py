@@ -8,8 +8,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from sim.comm import CommConfig
+from sim.mapgen import sample_many
 from sim.rewards import RewardConfig
 from sim.world import SimOptions
 from uavfleet.core.errors import UavfleetError
@@ -41,9 +43,25 @@ class ScenarioSource:
     scenarios: tuple[Scenario, ...] = ()
 
     def draw(self, env: int, episode: int, num_envs: int, rng: np.random.Generator) -> Scenario:
+        return self.draw_many(np.array([env]), np.array([episode]), num_envs, [rng])[0]
+
+    def draw_many(
+        self,
+        envs: npt.NDArray[np.int64],
+        episodes: npt.NDArray[np.int64],
+        num_envs: int,
+        rngs: Sequence[np.random.Generator],
+        typed: Any = None,
+    ) -> list[Scenario]:
+        """:meth:`draw` for environments ``envs`` at their ``episodes``, ``rngs[k]`` drawing env
+        ``envs[k]``'s map: a spec's maps in one compiled call (:mod:`sim.mapgen`; ``typed``, when
+        the caller keeps one, is every environment's generator as a numba typed list)."""
         if self.spec is not None:
-            return self.spec.sample(rng, name=self.label)
-        return self.scenarios[(env + episode * num_envs) % len(self.scenarios)]
+            index = None if typed is None else np.asarray(envs, dtype=np.int64)
+            return sample_many(self.spec, self.label, rngs, typed, index)
+        count = len(self.scenarios)
+        pairs = zip(envs.tolist(), episodes.tolist(), strict=True)
+        return [self.scenarios[(e + k * num_envs) % count] for e, k in pairs]
 
 
 #: The overlap metric keeps one bit per agent in an int64 per cell.

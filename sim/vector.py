@@ -90,8 +90,7 @@ class VectorEnv:
         """Start a new episode in every environment; returns ``float32 [B, N, 7, H, W]``."""
         self._rngs = seed_generators(seed, self.num_envs)
         self._episode[:] = 0
-        for b in range(self.num_envs):
-            self._load(b)
+        self._load_many(np.arange(self.num_envs))
         self._started = True
         return self._observe()
 
@@ -101,13 +100,10 @@ class VectorEnv:
             raise SimConfigError("call reset() before step()")
         res = self.world.step(actions, self._rngs)
         ended = np.flatnonzero(res.terminated | res.truncated)
-        episodes = [
-            self.world.episode_stats(int(b), bool(res.terminated[b]), bool(res.truncated[b]))
-            for b in ended
-        ]
-        for b in ended:
-            self._episode[b] += 1
-            self._load(int(b))
+        episodes = self.world.episode_stats_many(ended, res.terminated[ended], res.truncated[ended])
+        if len(ended):
+            self._episode[ended] += 1
+            self._load_many(ended)
         return VectorStep(
             obs=self._observe(),
             rewards=res.rewards.copy(),  # the world reuses its buffers next step
@@ -132,9 +128,18 @@ class VectorEnv:
     # ------------------------------------------------------------------ internals
 
     def _load(self, b: int) -> None:
-        scn = self.source.draw(b, int(self._episode[b]), self.num_envs, self._rngs[b])
+        self._load_many(np.array([b]))
+
+    def _load_many(self, envs: npt.NDArray[np.int64]) -> None:
+        """A fresh episode in environments ``envs``: their maps drawn and loaded in one compiled
+        call each, every env from its own generator in the order a single env draws."""
+        rngs = [self._rngs[b] for b in envs]
+        typed = self.world.typed_generators(self._rngs)
+        drawn = self.source.draw_many(envs, self._episode[envs], self.num_envs, rngs, typed)
         # as flown: the obstacles hidden this episode are marked undeclared
-        self.scenarios[b] = self.world.load(b, scn, self._rngs[b])
+        flown = self.world.load_many(envs, drawn, rngs, typed)
+        for b, scn in zip(envs, flown, strict=True):
+            self.scenarios[b] = scn
 
     def _observe(self) -> npt.NDArray[Any]:
         if not self._reuse:

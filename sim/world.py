@@ -30,6 +30,7 @@ loss step and vanish from their teammates' view ``loss_lease`` steps later (docs
 from __future__ import annotations
 
 import operator
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,10 +38,10 @@ import numba.typed
 import numpy as np
 import numpy.typing as npt
 
-from sim import kernels
+from sim import kernels, loading
 from sim.comm import CommConfig
 from sim.rewards import RewardConfig
-from uavfleet.core.faults import DEFAULT_LEASE, draw_losses, survivor_lower_bound
+from uavfleet.core.faults import DEFAULT_LEASE, LOSS_WINDOW, check_losses
 from uavfleet.core.fusion import frontier_of
 from uavfleet.core.grid import ACTION_MASK_DTYPE, NUM_ACTIONS, ActionMask
 from uavfleet.core.observation import (
@@ -221,8 +222,7 @@ class World:
         self._queue_count = np.zeros((B, max(k, 1), N, N), dtype=np.uint16)
         self._noise_rngs: list[np.random.Generator | None] = [None] * B
         self._no_comm = np.zeros((B, N, N), dtype=bool)
-        self._load_queue = np.zeros(HW, dtype=np.int64)  # BFS scratch of load's sensing
-        self._load_seen = np.zeros(HW, dtype=np.int64)
+        self._no_draws = np.random.default_rng(0)  # stands in where nothing is drawn
         self._lost = np.zeros((B, N, N), dtype=bool)
         self._keep = np.zeros((B, N, N), dtype=bool)
         self._gens: Any = None  # numba typed list of the generators in self._gen_src
@@ -287,86 +287,78 @@ class World:
         and the vector env skips) does not shift the next episode's random stream. Then, in this
         order and only when set, the hidden obstacles and the losses are drawn from ``rng``.
         """
-        if scn.shape != (self.H, self.W) or scn.num_agents != self.N:
-            raise ValueError(
-                f"scenario {scn.name!r} is {scn.shape} with {scn.num_agents} agents; this world "
-                f"is {(self.H, self.W)} with {self.N}"
-            )
-        obstacles = scn.obstacles
-        self.obstacles[b] = obstacles
-        self.free[b] = ~obstacles.reshape(-1)
-        self.base[b] = scn.base
-        self.base_flat[b] = scn.base[0] * self.W + scn.base[1]
-        self.max_steps[b] = scn.max_steps
-        kernels.map_tables(
-            obstacles, self.base_flat[b], self.nbr[b], self.dist_home[b], self.home_action[b]
-        )
-        self.free_count[b] = scn.free_cells
-        self.lower_bound[b] = scn.lower_bound
-        self.names[b] = scn.name
-        starts = np.array([s.row * self.W + s.col for s in scn.starts], dtype=np.int64)
-        self.pos[b] = starts
-        self.pos_rc[b] = np.stack(np.divmod(starts, self.W), axis=-1)
-        self.phase[b] = EXPLORING
-        self.t[b] = 0
-        # Start cells count as visited, in every copy (the fleet knows where it starts).
-        self.explored[b] = False
-        self.explored[b, :, starts] = True
-        self.visits[b] = 0
-        self.visits[b, :, np.arange(self.N), starts] = 1
-        self.lfusion[b] = self.visits[b].sum(axis=1, dtype=np.int32)
-        if self.per_agent:
-            self.gt_explored[b] = False
-            self.gt_explored[b, starts] = True
-        self.visited_by[b] = 0
-        self.visited_by[b, starts] = np.int64(1) << np.arange(self.N, dtype=np.int64)
-        self.owner[b] = -1
-        self.owner[b, starts] = np.arange(self.N, dtype=np.int16)
-        self.illegal_count[b] = 0
-        self.returns[b] = 0.0
-        self._queue_cell[b] = -1
-        self._queue_count[b] = 0
-        self._obs_stale[b] = True
-        self._sensed[b] = False
-        opts = self.options
-        if (opts.obs_noise > 0.0 or opts.hidden_obstacles > 0.0 or opts.lose_uavs) and rng is None:
-            raise ValueError("observation noise, hidden obstacles and losses need a generator")
-        if opts.obs_noise > 0.0:
-            self._noise_rngs[b] = np.random.default_rng(int(rng.integers(0, 2**63)))  # type: ignore[union-attr]
-        if opts.hidden_obstacles > 0.0:
-            scn = scn.with_hidden(opts.hidden_obstacles, rng)  # type: ignore[arg-type]
-        self._load_terrain(b, scn, starts)
-        self.lost_at[b] = -1
-        if opts.lose_uavs:
-            self.lost_at[b] = draw_losses(rng, self.N, opts.lose_uavs, scn.lower_bound)  # type: ignore[arg-type]
-        self.survivor_lb[b] = survivor_lower_bound(scn.free_cells, self.lost_at[b])
-        self.alive[b] = True
-        self.present[b] = True
-        self.makespan[b] = 0 if self.gt_left[b] == 0 else -1
-        self._update_phases(b)
-        return scn
+        return self.load_many(np.array([b]), [scn], None if rng is None else [rng])[0]
 
-    def _load_terrain(self, b: int, scn: Scenario, starts: npt.NDArray[np.int64]) -> None:
-        """What every map copy knows at take-off: the declared obstacles, and what each UAV
-        senses at its start cell (the fleet shares its pre-flight map, start cells included);
-        then the cells each copy can still reach and has left to cover."""
-        self.declared[b] = scn.declared_obstacles.reshape(-1)
-        self.sensing[b] = scn.hidden_count > 0
-        self.known[b] = self.declared[b]
-        self.reach[b] = False  # load_reach fills it below
-        if self.sensing[b]:
-            truth = self.obstacles.reshape(self.B, -1)
-            for cell in starts:  # core.sensing.sense, compiled; nothing reachable yet
-                kernels.sense_into(
-                    b, 0, int(cell), truth, self.options.sense_radius, self.known, self.reach,
-                    self.explored, self.left, self.base_flat[b], self.W, self._load_queue,
-                    self._load_seen, 1,
-                )  # fmt: skip
-            self.known[b] = self.known[b, 0]
-        kernels.load_reach(
-            b, self.known, self.reach, self.explored, self.left, self.base_flat[b], self.W
-        )
-        self.gt_left[b] = self.free_count[b] - self.N
+    def load_many(
+        self,
+        envs: npt.NDArray[np.int64],
+        scenarios: Sequence[Scenario],
+        rngs: Sequence[np.random.Generator] | None = None,
+        typed: Any = None,
+    ) -> list[Scenario]:
+        """:meth:`load` of ``scenarios[k]`` into environment ``envs[k]``, each drawing from its
+        generator ``rngs[k]``, in one compiled call (``typed``: when the caller keeps one, the
+        numba typed list of every environment's generator, so that ``typed[envs[k]]`` is
+        ``rngs[k]``)."""
+        opts, N, H, W = self.options, self.N, self.H, self.W
+        envs = np.asarray(envs, dtype=np.int64)
+        for scn in scenarios:
+            if scn.shape != (H, W) or scn.num_agents != N:
+                raise ValueError(
+                    f"scenario {scn.name!r} is {scn.shape} with {scn.num_agents} agents; this "
+                    f"world is {(H, W)} with {N}"
+                )
+        if rngs is None:
+            if opts.obs_noise > 0.0 or opts.hidden_obstacles > 0.0 or opts.lose_uavs:
+                raise ValueError("observation noise, hidden obstacles and losses need a generator")
+            rngs = [self._no_draws] * len(envs)
+        if opts.lose_uavs:
+            check_losses(N, opts.lose_uavs)
+        gens, index = self._generators_of(envs, rngs, typed)
+        if opts.obs_noise > 0.0:  # first of each episode's draws (see load)
+            for b, rng in zip(envs, rngs, strict=True):
+                self._noise_rngs[b] = np.random.default_rng(int(rng.integers(0, 2**63)))
+        count = len(envs)
+        grids = np.empty((count, H, W), dtype=bool)
+        declared = np.empty((count, H, W), dtype=bool)
+        areas = np.empty((count, 2), dtype=np.int64)
+        cells = np.empty((count, N + 1), dtype=np.int64)
+        budgets = np.empty(count, dtype=np.int64)
+        for k, scn in enumerate(scenarios):
+            grids[k] = scn.obstacles
+            declared[k] = scn.declared_obstacles
+            areas[k] = scn.area or (H, W)
+            cells[k, 0] = scn.base[0] * W + scn.base[1]
+            cells[k, 1:] = [r * W + c for r, c in scn.starts]
+            budgets[k] = scn.max_steps
+            self.names[int(envs[k])] = scn.name
+        loading.load_envs(
+            envs, gens, index, grids, declared, areas, cells, budgets, opts.hidden_obstacles,
+            opts.sense_radius, opts.lose_uavs, *LOSS_WINDOW, opts.return_margin, self.per_agent,
+            self.holder, self.obstacles.reshape(self.B, -1), self.free, self.base,
+            self.base_flat, self.max_steps, self.nbr, self.dist_home, self.home_action,
+            self.free_count, self.lower_bound, self.survivor_lb, self.declared, self.sensing,
+            self.lost_at, self.pos, self.pos_rc, self.phase, self.t, self.explored, self.visits,
+            self.lfusion, self.left, self.known, self.reach, self.alive, self.present,
+            self.gt_explored, self.gt_left, self.visited_by, self.owner, self.makespan,
+            self.illegal_count, self.returns, self._queue_cell, self._queue_count,
+            self._obs_stale, self._sensed,
+        )  # fmt: skip
+        if opts.hidden_obstacles == 0.0:
+            return list(scenarios)
+        # as flown: the obstacles hidden this episode marked undeclared
+        return [
+            Scenario._valid_by_construction(
+                scn.name,
+                scn.obstacles,
+                scn.starts,
+                scn.base,
+                scn.max_steps,
+                self.declared[b].reshape(H, W).copy(),
+                scn.area,
+            )
+            for b, scn in zip(envs, scenarios, strict=True)
+        ]
 
     # ------------------------------------------------------------------ queries
 
@@ -483,34 +475,69 @@ class World:
 
     def episode_stats(self, b: int, terminated: bool, truncated: bool) -> EpisodeStats:
         """Metrics of environment ``b``'s current episode."""
-        explored = self.gt_explored[b]
-        vb = self.visited_by[b]
-        multi = (vb & (vb - 1)) != 0  # more than one bit set: several distinct UAVs
-        n_explored = int(explored.sum())
-        done = self.phase[b] == DONE
-        owner = self.owner[b].reshape(self.H, self.W).copy()
-        return EpisodeStats(
-            env_index=b,
-            scenario=self.names[b],
-            coverage=float(1.0 - self.gt_left[b] / self.free_count[b]),
-            overlap=float(multi.sum() / max(1, n_explored)),
-            makespan=int(self.makespan[b]) if self.makespan[b] >= 0 else None,
-            steps=int(self.t[b]),
-            lower_bound=int(self.lower_bound[b]),
-            survivor_lower_bound=int(self.survivor_lb[b]),
-            lost_agents=[int(i) for i in np.flatnonzero(self.lost_at[b] >= 0)],
-            hidden_obstacles=int((~self.free[b] & ~self.declared[b]).sum()),
-            obstacles_found=int((self.known[b].any(axis=0) & ~self.declared[b]).sum()),
-            returned=int(done.sum()),
-            all_returned=bool(done[self.lost_at[b] < 0].all()),
-            returned_agents=[int(i) for i in np.flatnonzero(done)],
-            illegal_moves=int(self.illegal_count[b].sum()),
-            episode_return=[float(x) for x in self.returns[b]],
-            cells_per_agent=[int((owner == i).sum()) for i in range(self.N)],
-            terminated=terminated,
-            truncated=truncated,
-            owner=owner,
-        )
+        return self.episode_stats_many(
+            np.array([b]), np.array([terminated]), np.array([truncated])
+        )[0]
+
+    def episode_stats_many(
+        self,
+        envs: npt.NDArray[np.int64],
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+    ) -> list[EpisodeStats]:
+        """:meth:`episode_stats` of environments ``envs`` (their cell counts in one compiled
+        call)."""
+        envs = np.asarray(envs, dtype=np.int64)
+        counts = np.zeros((len(envs), kernels.COUNT_CELLS + self.N), dtype=np.int64)
+        kernels.episode_counts(
+            envs, self.gt_explored, self.visited_by, self.free, self.declared, self.known,
+            self.owner, counts,
+        )  # fmt: skip
+        # every number as a Python list in one numpy call each, over the batch
+        explored, multi, hidden, found = counts[:, : kernels.COUNT_CELLS].T.tolist()
+        done = self.phase[envs] == DONE
+        lost = self.lost_at[envs] >= 0
+        coverage = (1.0 - self.gt_left[envs] / self.free_count[envs]).tolist()
+        makespan = self.makespan[envs].tolist()
+        owners = self.owner[envs].reshape(len(envs), self.H, self.W)
+        columns = zip(
+            envs.tolist(), coverage, explored, multi, hidden, found, makespan,
+            self.t[envs].tolist(), self.lower_bound[envs].tolist(),
+            self.survivor_lb[envs].tolist(), lost.tolist(), done.tolist(),
+            done.sum(axis=1).tolist(), (done | lost).all(axis=1).tolist(),
+            self.illegal_count[envs].sum(axis=1).tolist(), self.returns[envs].tolist(),
+            counts[:, kernels.COUNT_CELLS :].tolist(), np.asarray(terminated).tolist(),
+            np.asarray(truncated).tolist(), owners,
+            strict=True,
+        )  # fmt: skip
+        return [
+            EpisodeStats(
+                env_index=b,
+                scenario=self.names[b],
+                coverage=cov,
+                overlap=n_multi / max(1, n_explored),
+                makespan=span if span >= 0 else None,
+                steps=steps,
+                lower_bound=lb,
+                survivor_lower_bound=slb,
+                lost_agents=[i for i, x in enumerate(lost_b) if x],
+                hidden_obstacles=n_hidden,
+                obstacles_found=n_found,
+                returned=n_done,
+                all_returned=all_back,  # every survivor is DONE
+                returned_agents=[i for i, x in enumerate(done_b) if x],
+                illegal_moves=illegal,
+                episode_return=ret,
+                cells_per_agent=cells,
+                terminated=term,
+                truncated=trunc,
+                owner=owner,
+            )
+            for (
+                b, cov, n_explored, n_multi, n_hidden, n_found, span, steps, lb, slb, lost_b,
+                done_b, n_done, all_back, illegal, ret, cells, term, trunc, owner,
+            ) in columns
+        ]  # fmt: skip
 
     # ------------------------------------------------------------------ dynamics
 
@@ -579,14 +606,29 @@ class World:
                 keep = np.broadcast_to(self._offdiag, (B, N, N)) & snap[:, None, None]
         return self._no_comm, np.ascontiguousarray(keep)
 
-    def _typed_generators(self, rngs: list[np.random.Generator]) -> Any:
-        """``rngs`` as a numba typed list (built again only when a generator changes)."""
+    def _typed_generators(self, rngs: Sequence[np.random.Generator]) -> Any:
+        """``rngs`` (one per environment) as a numba typed list, built again only when a
+        generator changes (building one costs about 25 us a generator)."""
         if len(rngs) != self.B:
             raise ValueError(f"{len(rngs)} generators for {self.B} environments")
         if len(self._gen_src) != self.B or not all(map(operator.is_, rngs, self._gen_src)):
             self._gens = numba.typed.List(rngs)
             self._gen_src = list(rngs)
         return self._gens
+
+    typed_generators = _typed_generators
+
+    def _generators_of(
+        self, envs: npt.NDArray[np.int64], rngs: Sequence[np.random.Generator], typed: Any
+    ) -> tuple[Any, npt.NDArray[np.int64]]:
+        """A numba typed list holding ``rngs[k]`` at ``index[k]``: the caller's list of every
+        environment's generators, the world's own when ``envs`` is every environment, or else
+        a fresh one of ``rngs``."""
+        if typed is not None:
+            return typed, envs
+        if len(envs) == self.B and (envs == np.arange(self.B)).all():
+            return self._typed_generators(rngs), envs
+        return numba.typed.List(rngs), np.arange(len(envs))
 
 
 def _gt_lfusion(world: World) -> npt.NDArray[np.int32]:

@@ -31,14 +31,19 @@ def loss_window(lower_bound: int) -> tuple[int, int]:
     return lo, max(lo, math.floor(LOSS_WINDOW[1] * lower_bound))
 
 
-def draw_losses(
-    rng: np.random.Generator, num_agents: int, lose: int, lower_bound: int
-) -> npt.NDArray[np.int64]:
-    """``int64 [N]``: the step at which each UAV is lost, -1 for the ones that survive."""
+def check_losses(num_agents: int, lose: int) -> None:
+    """Raise :class:`FaultError` unless losing ``lose`` of ``num_agents`` UAVs leaves one."""
     if not 0 <= lose < num_agents:
         raise FaultError(
             f"lose_uavs must leave at least one of the {num_agents} UAVs flying, got {lose}"
         )
+
+
+def draw_losses(
+    rng: np.random.Generator, num_agents: int, lose: int, lower_bound: int
+) -> npt.NDArray[np.int64]:
+    """``int64 [N]``: the step at which each UAV is lost, -1 for the ones that survive."""
+    check_losses(num_agents, lose)
     steps = np.full(num_agents, -1, dtype=np.int64)
     if lose:
         lo, hi = loss_window(lower_bound)
