@@ -101,7 +101,7 @@ def action_masks(pos, phase, nbr, base_flat, alive, present, out):  # type: igno
 @njit(cache=True, nogil=True)
 def deliver(b, r, s, c, cnt, explored, visits, lfusion, left):  # type: ignore[no-untyped-def]
     """Merge sender ``s``'s one-cell delta (cell ``c``, counter ``cnt``) into copy ``r``: the
-    same merge as :func:`merge_snapshot` restricted to one cell and one counter (what the delta
+    same merge as :func:`merge_cells` restricted to one cell and one counter (what the delta
     sensed is merged by :func:`sense_into`)."""
     if not explored[b, r, c]:
         explored[b, r, c] = True
@@ -222,11 +222,12 @@ def learn_obstacle(b, m, x, known, reach, explored, left, base, w, queue, seen, 
 @njit(cache=True, nogil=True)
 def sense_into(  # type: ignore[no-untyped-def]
     b, m, c, truth, radius, known, reach, explored, left, base, w, queue, seen, stamp,
-    mark=None, cells=None, count=None,
+    mark=None, cells=None, count=None, changed=None, now=0,
 ):  # fmt: skip
     """Copy ``m`` learns the obstacles of ``truth`` within Chebyshev ``radius`` of cell ``c``
     (:func:`uavfleet.core.sensing.sense`, compiled); with ``mark, cells, count`` (the world's
-    change notes) it notes each cell it learns. Returns the next free BFS stamp."""
+    change notes) it notes each cell it learns, and stamps it ``now`` in ``changed``. Returns the
+    next free BFS stamp."""
     hw = truth.shape[1]
     h = hw // w
     r0 = c // w
@@ -237,6 +238,7 @@ def sense_into(  # type: ignore[no-untyped-def]
             if truth[b, x] and not known[b, m, x]:
                 if mark is not None:
                     _touch(b, m, x, OBS_MAP, mark, cells, count)
+                    changed[b, m, x] = now
                 stamp = learn_obstacle(
                     b, m, x, known, reach, explored, left, base, w, queue, seen, stamp
                 )
@@ -267,51 +269,69 @@ def _touch_visit(b, m, c, was_explored, l_prev, explored, lfusion, mark, cells, 
 
 
 @njit(cache=True, nogil=True)
-def merge_snapshot(  # type: ignore[no-untyped-def]
-    b,
-    d,
-    src_explored,
-    src_visits,
-    src_known,
-    explored,
-    visits,
-    lfusion,
-    left,
-    known,
-    reach,
-    base,
-    w,
-    queue,
-    seen,
-    stamp,
-):
-    """Merge a sender's whole map (``src_explored [HW]``, ``src_visits [N, HW]``, ``src_known
-    [HW]``) into copy ``d`` of env ``b``: :meth:`uavfleet.core.fusion.FusionMap.merge` (OR /
-    element-wise max / OR), keeping ``lfusion``, ``left`` and the reachable set in step. Tested
-    against it (tests/sim/test_kernel_merge.py). Returns the next free BFS stamp.
+def merge_cells(  # type: ignore[no-untyped-def]
+    b, d, cells, count, src_explored, src_visits, src_known, explored, visits, lfusion, left,
+    known, reach, base, w, queue, seen, stamp, mark, notes, n_notes, changed, now,
+):  # fmt: skip
+    """Merge a sender's map at cells ``cells[:count]`` (their ``src_explored [K]``,
+    ``src_visits [N, K]``, ``src_known [K]``) into copy ``d`` of env ``b``:
+    :meth:`uavfleet.core.fusion.FusionMap.merge` (OR / element-wise max / OR) on those cells,
+    keeping ``lfusion``, ``left`` and the reachable set in step, noting what changed for the
+    observations and stamping it ``now`` in ``changed``. Every cell listed is the whole merge
+    (tests/sim/test_kernel_merge.py); the step lists only the cells the sender changed since its
+    last snapshot reached ``d``, where the rest merges to nothing. Returns the next BFS stamp.
 
-    One layer at a time, in branch-free loops the compiler vectorizes; the obstacles last, so
-    a reachable set cut by one sees the whole merged explored layer (an explored cell was flown,
-    so it stays reachable: no order of the layers counts a cell out twice)."""
-    hw = src_explored.shape[0]
+    The obstacles last, so a reachable set cut by one sees the whole merged explored layer (an
+    explored cell was flown, so it stays reachable: no order of the layers counts a cell out
+    twice)."""
     newly = 0
-    for c in range(hw):
-        newly += src_explored[c] and not explored[b, d, c]
-        explored[b, d, c] |= src_explored[c]
+    for k in range(count):
+        c = cells[k]
+        kind = 0
+        if src_explored[k] and not explored[b, d, c]:
+            explored[b, d, c] = True
+            newly += 1
+            kind = OBS_MAP
+        l_prev = lfusion[b, d, c]
+        for a in range(src_visits.shape[0]):
+            v = np.int64(src_visits[a, k])
+            cur = np.int64(visits[b, d, a, c])
+            if v > cur:
+                lfusion[b, d, c] += v - cur
+                visits[b, d, a, c] = v
+        if lfusion[b, d, c] != l_prev:
+            changed[b, d, c] = now
+            if l_prev < VISIT_CAP:
+                kind |= OBS_VISITS
+        if kind:
+            changed[b, d, c] = now
+            _touch(b, d, c, kind, mark, notes, n_notes)
     left[b, d] -= newly
-    for k in range(src_visits.shape[0]):
-        for c in range(hw):
-            v = np.int64(src_visits[k, c])
-            cur = np.int64(visits[b, d, k, c])
-            gain = v - cur if v > cur else np.int64(0)
-            lfusion[b, d, c] += gain
-            visits[b, d, k, c] = cur + gain
-    for c in range(hw):
-        if src_known[c] and not known[b, d, c]:
+    for k in range(count):
+        c = cells[k]
+        if src_known[k] and not known[b, d, c]:
+            changed[b, d, c] = now
+            _touch(b, d, c, OBS_MAP, mark, notes, n_notes)
             stamp = learn_obstacle(
                 b, d, c, known, reach, explored, left, base, w, queue, seen, stamp
             )
     return stamp
+
+
+@njit(cache=True, nogil=True)
+def _snapshot_cells(b, s, since, changed, explored, visits, known, cells, src_ex, src_vis, src_kn):  # type: ignore[no-untyped-def]
+    """The cells of copy ``s`` changed at step ``since`` or later, with their content now (before
+    this step's snapshot merges), into ``cells`` and ``src_*``; returns how many."""
+    count = 0
+    for c in range(changed.shape[2]):
+        if changed[b, s, c] >= since:
+            cells[count] = c
+            src_ex[count] = explored[b, s, c]
+            src_kn[count] = known[b, s, c]
+            for a in range(visits.shape[2]):
+                src_vis[a, count] = visits[b, s, a, c]
+            count += 1
+    return count
 
 
 @njit(cache=True, nogil=True)
@@ -370,6 +390,8 @@ def step(  # type: ignore[no-untyped-def]
     dirty_count,  # int64 [B, M]
     sensed,  # bool [B, M, HW] cells each copy sensed around this episode: sensing them again
     # learns nothing (known only grows), so it is skipped (updated)
+    changed,  # int32 [B, M, HW] step at which each copy's cell last changed, -1 never (updated)
+    synced,  # int64 [B, N, N] step of the last snapshot s -> d that arrived (updated)
 ):
     """One step of every environment; False (and nothing changed) if an action is not 0..4."""
     n_envs, n_agents = pos.shape
@@ -390,6 +412,12 @@ def step(  # type: ignore[no-untyped-def]
     moved = np.empty(n_agents, dtype=np.bool_)
     r = np.empty(n_agents, dtype=np.float64)
     arrived = np.empty(n_agents, dtype=np.bool_)
+    # a snapshot step's content of each sender at the cells it changed since it last got through
+    snap_count = np.zeros(n_agents, dtype=np.int64)
+    snap_cells = np.empty((n_agents, hw), dtype=np.int64)
+    snap_ex = np.empty((n_agents, hw), dtype=np.bool_)
+    snap_kn = np.empty((n_agents, hw), dtype=np.bool_)
+    snap_vis = np.empty((n_agents, n_agents, hw), dtype=np.uint16)
     for b in range(n_envs):
         base = base_flat[b]
         # 0. losses: a UAV lost at step k does not move from step k on
@@ -463,6 +491,7 @@ def step(  # type: ignore[no-untyped-def]
             pos_rc[b, i, 0] = c // width
             pos_rc[b, i, 1] = c % width
             m = holder[i]
+            changed[b, m, c] = t[b] + 1
             l_prev = lfusion[b, m, c]
             was_explored = explored[b, m, c]
             if not was_explored:
@@ -493,7 +522,7 @@ def step(  # type: ignore[no-untyped-def]
                 sensed[b, m, c] = True
                 stamp = sense_into(
                     b, m, c, truth, radius, known, reach, explored, left, base, width, queue,
-                    seen, stamp, dirty_mark, dirty_cells, dirty_count,
+                    seen, stamp, dirty_mark, dirty_cells, dirty_count, changed, t[b] + 1,
                 )  # fmt: skip
         t[b] += 1
         # 5. communication (per-agent copies)
@@ -520,6 +549,7 @@ def step(  # type: ignore[no-untyped-def]
                         was_explored = explored[b, d, c]
                         l_prev = lfusion[b, d, c]
                         deliver(b, d, s, c, cnt, explored, visits, lfusion, left)
+                        changed[b, d, c] = t[b]
                         _touch_visit(
                             b, d, c, was_explored, l_prev, explored, lfusion, dirty_mark,
                             dirty_cells, dirty_count,
@@ -530,35 +560,39 @@ def step(  # type: ignore[no-untyped-def]
                             stamp = sense_into(
                                 b, d, c, truth, radius, known, reach, explored, left, base,
                                 width, queue, seen, stamp, dirty_mark, dirty_cells, dirty_count,
+                                changed, t[b],
                             )  # fmt: skip
             any_snap = False
             for s in range(n_agents):
                 for d in range(n_agents):
                     any_snap = any_snap or snap_keep[b, s, d]
             if any_snap:
-                explored0 = explored[b].copy()
-                visits0 = visits[b].copy()
-                known0 = known[b].copy()
-                lfusion0 = lfusion[b].copy()
-                for d in range(n_agents):
-                    merged = False
-                    for s in range(n_agents):
+                # Each sender's map as it is now, before any of this step's merges, at the cells
+                # it changed since its oldest snapshot that got through to a receiver of this
+                # one: elsewhere those receivers already hold all it has (merges only grow).
+                for s in range(n_agents):
+                    since = t[b] + 1
+                    for d in range(n_agents):
                         # a lost UAV sends no snapshot; nothing is merged into its copy
+                        if s != d and snap_keep[b, s, d] and alive[b, s] and alive[b, d]:
+                            since = min(since, synced[b, s, d])
+                    snap_count[s] = 0
+                    if since <= t[b]:
+                        snap_count[s] = _snapshot_cells(
+                            b, s, since, changed, explored, visits, known, snap_cells[s],
+                            snap_ex[s], snap_vis[s], snap_kn[s],
+                        )  # fmt: skip
+                for d in range(n_agents):
+                    for s in range(n_agents):
                         if s == d or not snap_keep[b, s, d] or not alive[b, s] or not alive[b, d]:
                             continue
-                        stamp = merge_snapshot(
-                            b, d, explored0[s], visits0[s], known0[s], explored, visits, lfusion,
-                            left, known, reach, base, width, queue, seen, stamp,
+                        stamp = merge_cells(
+                            b, d, snap_cells[s], snap_count[s], snap_ex[s], snap_vis[s],
+                            snap_kn[s], explored, visits, lfusion, left, known, reach, base,
+                            width, queue, seen, stamp, dirty_mark, dirty_cells, dirty_count,
+                            changed, t[b],
                         )  # fmt: skip
-                        merged = True
-                    if merged:  # note the cells the snapshots changed
-                        ed, kd, lf = explored[b, d], known[b, d], lfusion[b, d]
-                        e0, k0, l0 = explored0[d], known0[d], lfusion0[d]
-                        for c in range(hw):
-                            if ed[c] != e0[c] or kd[c] != k0[c]:
-                                _touch(b, d, c, OBS_MAP, dirty_mark, dirty_cells, dirty_count)
-                            if lf[c] != l0[c] and l0[c] < VISIT_CAP:
-                                _touch(b, d, c, OBS_VISITS, dirty_mark, dirty_cells, dirty_count)
+                        synced[b, s, d] = t[b]
         # 6. rewards, completion, phases, end of episode
         for i in range(n_agents):
             if illegal_out[b, i] and by_policy[i]:

@@ -134,6 +134,8 @@ def load_envs(  # type: ignore[no-untyped-def]
     queue_count,
     obs_stale,
     sensed,
+    changed,
+    synced,
 ):
     """Put map ``k`` into environment ``envs[k]`` and start its episode, as documented in
     ``World.load``; the world's arrays are updated in place."""
@@ -190,6 +192,8 @@ def load_envs(  # type: ignore[no-untyped-def]
         queue_count[b] = 0
         obs_stale[b] = True
         sensed[b] = False
+        changed[b] = -1  # every copy starts the same: nothing to send in a snapshot yet
+        synced[b] = 0
         g = gens[gen_index[k]]
         if hidden_share > 0.0:
             hide_obstacles(g, declared[b], areas[k, 0], areas[k, 1], width, hidden_share)

@@ -238,6 +238,10 @@ class World:
         self._dirty_cells = np.zeros((B, M, HW), dtype=np.int32)
         self._dirty_count = np.zeros((B, M), dtype=np.int64)
         self._sensed = np.zeros((B, M, HW), dtype=bool)  # the window around it is known
+        # Snapshots send only what changed: the step at which each copy's cell last changed, and
+        # the step of the last snapshot from s that reached d.
+        self._changed = np.full((B, M, HW), -1, dtype=np.int32)
+        self._synced = np.zeros((B, N, N), dtype=np.int64)
         self._outcome = StepOutcome(
             rewards=np.zeros((B, N), dtype=np.float32),
             terminated=np.zeros(B, dtype=bool),
@@ -342,7 +346,7 @@ class World:
             self.lfusion, self.left, self.known, self.reach, self.alive, self.present,
             self.gt_explored, self.gt_left, self.visited_by, self.owner, self.makespan,
             self.illegal_count, self.returns, self._queue_cell, self._queue_count,
-            self._obs_stale, self._sensed,
+            self._obs_stale, self._sensed, self._changed, self._synced,
         )  # fmt: skip
         if opts.hidden_obstacles == 0.0:
             return list(scenarios)
@@ -568,7 +572,7 @@ class World:
             self.free_count, self.W, self.returns, self.obstacles.reshape(B, -1), self.known,
             self.reach, self.sensing, opts.sense_radius, self.lost_at, self.alive, self.present,
             opts.loss_lease, self._dirty_mark, self._dirty_cells, self._dirty_count,
-            self._sensed,
+            self._sensed, self._changed, self._synced,
         )  # fmt: skip
         if not ok:
             raise ValueError(f"actions must be in 0..{NUM_ACTIONS - 1}, got {act.tolist()}")

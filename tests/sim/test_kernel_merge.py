@@ -5,13 +5,16 @@
 deltas inline. Both kernel merges are pinned to the core merge here, together with the L-fusion
 totals and unexplored-cell counts the kernel keeps beside the maps (and, for snapshots, the
 sensed-obstacle layer; what a delta sensed is merged by the compiled sensing, tested in
-tests/sim/test_terrain.py against uavfleet.core.sensing.sense).
+tests/sim/test_terrain.py against uavfleet.core.sensing.sense). A snapshot step merges only the
+cells a sender changed since its last snapshot got through: merging those is the whole merge,
+and in a stepped world every copy a snapshot reached holds at least what its sender held.
 """
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import sim
 from sim import kernels
 from uavfleet.core.fusion import FusionMap
 
@@ -51,22 +54,79 @@ def assert_same(fmap: FusionMap, explored, visits, lfusion, left) -> None:
     assert left[0, 0] == HW - int(fmap.explored.sum())
 
 
-@settings(max_examples=150, deadline=None)
-@given(mine=maps, theirs=maps)
-def test_the_kernel_snapshot_merge_is_the_core_merge(mine, theirs):
-    ours, other = fusion_map(*mine), fusion_map(*theirs)
+def merge_listed(ours: FusionMap, other: FusionMap, cells) -> tuple:
+    """The kernel's snapshot merge of ``other`` at ``cells`` into a kernel copy of ``ours``."""
     arrays = kernel_copy(ours)
     known = ours.obstacles.reshape(1, 1, HW).copy()
     # nothing reachable: the reachable set and its count are tests/sim/test_terrain.py's
     reach = np.zeros_like(known)
     scratch = np.empty(HW, dtype=np.int64), np.zeros(HW, dtype=np.int64)
-    kernels.merge_snapshot(
-        0, 0, other.explored.reshape(HW), other.visits.reshape(N, HW),
-        other.obstacles.reshape(HW), *arrays, known, reach, 0, SHAPE[1], *scratch, 1,
+    notes = np.zeros((1, 1, HW), np.uint8), np.zeros((1, 1, HW), np.int32), np.zeros((1, 1), int)
+    changed = np.full((1, 1, HW), -1, dtype=np.int32)
+    cells = np.asarray(cells, dtype=np.int64)
+    kernels.merge_cells(
+        0, 0, cells, len(cells), other.explored.reshape(HW)[cells],
+        other.visits.reshape(N, HW)[:, cells], other.obstacles.reshape(HW)[cells], *arrays, known,
+        reach, 0, SHAPE[1], *scratch, 1, *notes, changed, 7,
     )  # fmt: skip
+    return arrays, known, changed
+
+
+@settings(max_examples=150, deadline=None)
+@given(mine=maps, theirs=maps)
+def test_the_kernel_snapshot_merge_is_the_core_merge(mine, theirs):
+    ours, other = fusion_map(*mine), fusion_map(*theirs)
+    before = ours.copy()
+    arrays, known, changed = merge_listed(ours, other, np.arange(HW))
     ours.merge(other)
     assert_same(ours, *arrays)
     np.testing.assert_array_equal(known[0, 0].reshape(SHAPE), ours.obstacles)
+    # the cells it stamped as changed are the ones whose content changed
+    differs = (
+        (ours.explored != before.explored)
+        | (ours.visits != before.visits).any(axis=0)
+        | (ours.obstacles != before.obstacles)
+    )
+    np.testing.assert_array_equal(changed[0, 0].reshape(SHAPE) == 7, differs)
+
+
+@settings(max_examples=150, deadline=None)
+@given(mine=maps, theirs=maps)
+def test_merging_only_the_cells_where_the_sender_differs_is_the_whole_merge(mine, theirs):
+    ours, other = fusion_map(*mine), fusion_map(*theirs)
+    differs = (
+        (other.explored != ours.explored)
+        | (other.visits != ours.visits).any(axis=0)
+        | (other.obstacles != ours.obstacles)
+    )
+    arrays, known, _ = merge_listed(ours, other, np.flatnonzero(differs))
+    ours.merge(other)
+    assert_same(ours, *arrays)
+    np.testing.assert_array_equal(known[0, 0].reshape(SHAPE), ours.obstacles)
+
+
+def test_every_snapshot_that_arrives_brings_all_its_sender_had():
+    """With lossy snapshots, a sender's changes must reach a receiver at its next snapshot that
+    gets through, however many were lost before: after each snapshot step, a copy that received
+    one holds at least the sender's map of before that step (maps only grow)."""
+    venv = sim.make_vector_env(
+        "random:10x10:0.15:3:steps=200", num_envs=8, comm="per-agent", comm_loss=0.6,
+        snapshot_every=3, hidden_obstacles=1.0,
+    )  # fmt: skip
+    venv.reset(seed=4)
+    world, rng = venv.world, np.random.default_rng(4)
+    checked = 0
+    for _ in range(150):
+        before = [world.explored.copy(), world.visits.copy(), world.known.copy()]
+        world.step(rng.integers(0, 5, (8, 3)), venv._rngs)
+        for b, s, d in zip(*np.nonzero(world._keep), strict=True):
+            if not world.alive[b, s] or not world.alive[b, d]:
+                continue
+            assert (world.explored[b, d] >= before[0][b, s]).all()
+            assert (world.visits[b, d] >= before[1][b, s]).all()
+            assert (world.known[b, d] >= before[2][b, s]).all()
+            checked += 1
+    assert checked > 500
 
 
 @settings(max_examples=150, deadline=None)
