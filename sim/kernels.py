@@ -341,7 +341,7 @@ def step(  # type: ignore[no-untyped-def]
     phase,  # int8 [B, N] (updated)
     t,  # int64 [B] (updated)
     max_steps,
-    nbr,  # int64 [B, HW, 5]
+    nbr,  # int16 or int32 [B, HW, 5]
     home_action,  # int8 [B, HW]
     base_flat,
     dist_home,  # int32 [B, HW]

@@ -186,7 +186,9 @@ class World:
         self.max_steps = np.ones(B, dtype=np.int64)
         self.dist_home = np.zeros((B, HW), dtype=np.int32)
         self.home_action = np.zeros((B, HW), dtype=np.int8)
-        self.nbr = np.full((B, HW, NUM_ACTIONS), -1, dtype=np.int64)
+        # the narrowest cell index: the BFS walks these rows, a quarter of the bytes of int64
+        cell_index = np.int16 if HW <= np.iinfo(np.int16).max else np.int32
+        self.nbr = np.full((B, HW, NUM_ACTIONS), -1, dtype=cell_index)
         self.free_count = np.ones(B, dtype=np.int64)
         self.lower_bound = np.zeros(B, dtype=np.int64)
         self.survivor_lb = np.zeros(B, dtype=np.int64)

@@ -64,21 +64,26 @@ class Scenario:
         self._normalize()
         validate(self)
 
-    def _normalize(self) -> None:
+    def _normalize(self, trusted: bool = False) -> None:
+        """Arrays read-only, cells as :class:`Cell` of ints; ``trusted`` (code that builds valid
+        scenarios from valid parts) skips the subset check and keeps cells that are Cells."""
         obstacles = np.asarray(self.obstacles, dtype=bool)
         obstacles.setflags(write=False)
         object.__setattr__(self, "obstacles", obstacles)
         if self.declared is not None:
             declared = np.asarray(self.declared, dtype=bool)
-            if declared.shape != obstacles.shape or (declared & ~obstacles).any():
+            if not trusted and (declared.shape != obstacles.shape or (declared & ~obstacles).any()):
                 raise ScenarioError(
                     f"scenario {self.name!r}: declared obstacles must be a subset of the "
                     "obstacles, on the same grid"
                 )
             declared.setflags(write=False)
             object.__setattr__(self, "declared", declared)
-        object.__setattr__(self, "starts", tuple(Cell(int(r), int(c)) for r, c in self.starts))
-        object.__setattr__(self, "base", Cell(int(self.base[0]), int(self.base[1])))
+        if not (trusted and type(self.base) is Cell and all(type(s) is Cell for s in self.starts)):
+            object.__setattr__(self, "starts", tuple(Cell(int(r), int(c)) for r, c in self.starts))
+            object.__setattr__(self, "base", Cell(int(self.base[0]), int(self.base[1])))
+        elif type(self.starts) is not tuple:
+            object.__setattr__(self, "starts", tuple(self.starts))
 
     @classmethod
     def _valid_by_construction(
@@ -93,15 +98,18 @@ class Scenario:
     ) -> Scenario:
         """A scenario from code that guarantees :func:`validate` would pass (the generator and
         padding), without running its BFS again: the simulator draws a fresh map every reset,
-        and that second BFS was a third of the batched env's reset cost."""
+        and that second BFS was a third of the batched env's reset cost. Cells that are Cells
+        of ints are kept as they are."""
         scn = cls.__new__(cls)
-        for key, value in zip(
-            ("name", "obstacles", "starts", "base", "max_steps", "declared", "area"),
-            (name, obstacles, starts, base, max_steps, declared, area),
-            strict=True,
-        ):
-            object.__setattr__(scn, key, value)
-        scn._normalize()
+        put = object.__setattr__
+        put(scn, "name", name)
+        put(scn, "obstacles", obstacles)
+        put(scn, "starts", starts)
+        put(scn, "base", base)
+        put(scn, "max_steps", max_steps)
+        put(scn, "declared", declared)
+        put(scn, "area", area)
+        scn._normalize(trusted=True)
         return scn
 
     @property
