@@ -29,7 +29,6 @@ loss step and vanish from their teammates' view ``loss_lease`` steps later (docs
 
 from __future__ import annotations
 
-import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -494,6 +493,8 @@ class World:
         """:meth:`episode_stats` of environments ``envs`` (their cell counts in one compiled
         call)."""
         envs = np.asarray(envs, dtype=np.int64)
+        if not len(envs):
+            return []
         counts = np.zeros((len(envs), kernels.COUNT_CELLS + self.N), dtype=np.int64)
         kernels.episode_counts(
             envs, self.gt_explored, self.visited_by, self.free, self.declared, self.known,
@@ -617,7 +618,8 @@ class World:
         generator changes (building one costs about 25 us a generator)."""
         if len(rngs) != self.B:
             raise ValueError(f"{len(rngs)} generators for {self.B} environments")
-        if len(self._gen_src) != self.B or not all(map(operator.is_, rngs, self._gen_src)):
+        # list == compares generators by identity (they define no __eq__), in C
+        if len(self._gen_src) != self.B or self._gen_src != list(rngs):
             self._gens = numba.typed.List(rngs)
             self._gen_src = list(rngs)
         return self._gens
