@@ -413,11 +413,13 @@ def step(  # type: ignore[no-untyped-def]
     r = np.empty(n_agents, dtype=np.float64)
     arrived = np.empty(n_agents, dtype=np.bool_)
     # a snapshot step's content of each sender at the cells it changed since it last got through
-    snap_count = np.zeros(n_agents, dtype=np.int64)
-    snap_cells = np.empty((n_agents, hw), dtype=np.int64)
-    snap_ex = np.empty((n_agents, hw), dtype=np.bool_)
-    snap_kn = np.empty((n_agents, hw), dtype=np.bool_)
-    snap_vis = np.empty((n_agents, n_agents, hw), dtype=np.uint16)
+    # (per-agent copies only: no scratch to allocate for one shared map)
+    senders = n_agents if per_agent else 0
+    snap_count = np.zeros(senders, dtype=np.int64)
+    snap_cells = np.empty((senders, hw), dtype=np.int64)
+    snap_ex = np.empty((senders, hw), dtype=np.bool_)
+    snap_kn = np.empty((senders, hw), dtype=np.bool_)
+    snap_vis = np.empty((senders, n_agents, hw), dtype=np.uint16)
     for b in range(n_envs):
         base = base_flat[b]
         # 0. losses: a UAV lost at step k does not move from step k on
