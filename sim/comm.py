@@ -23,6 +23,12 @@ CommMode = Literal["shared", "per-agent"]
 COMM_MODES: tuple[str, ...] = ("shared", "per-agent")
 
 
+#: Longest delta delay, steps. The world queues every delta in flight (an array that grows with
+#: the delay), and a delay longer than an episode (500 steps on the paper's maps) only means the
+#: delta never arrives, which ``loss`` models.
+MAX_DELAY = 1000
+
+
 class CommConfigError(UavfleetError, ValueError):
     """A communication option out of range."""
 
@@ -51,8 +57,8 @@ class CommConfig:
             value = getattr(self, name)
             if value is not None and not 0.0 <= value <= 1.0:
                 raise CommConfigError(f"comm {name} must be a probability in [0, 1], got {value}")
-        if self.delay < 0:
-            raise CommConfigError(f"comm delay must be >= 0 steps, got {self.delay}")
+        if not 0 <= self.delay <= MAX_DELAY:
+            raise CommConfigError(f"comm delay must be in 0..{MAX_DELAY} steps, got {self.delay}")
         if self.mode == "shared" and (self.loss > 0.0 or self.delay > 0):
             raise CommConfigError("comm loss and delay need comm='per-agent' (one shared map)")
         if self.snapshot_every < 0:

@@ -43,19 +43,17 @@ from uavfleet.mavlink.link import signing_key_from_text
 def _home(text: str) -> tuple[float, float, float]:
     parts = text.split(",")
     if len(parts) not in (2, 3):
-        raise argparse.ArgumentTypeError(f"--home wants LAT,LON[,ALT], got {text!r}")
+        raise argparse.ArgumentTypeError(f"wants LAT,LON[,ALT], got {text!r}")
     try:
         values = [float(p) for p in parts]
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--home wants numbers LAT,LON[,ALT], got {text!r}"
-        ) from None
+        raise argparse.ArgumentTypeError(f"wants numbers LAT,LON[,ALT], got {text!r}") from None
     if not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"--home wants finite numbers, got {text!r}")
+        raise argparse.ArgumentTypeError(f"wants finite numbers, got {text!r}")
     lat, lon = values[0], values[1]
     if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
         raise argparse.ArgumentTypeError(
-            f"--home {lat:g},{lon:g} is not a latitude in (-90, 90) and a longitude in [-180, 180]"
+            f"{lat:g},{lon:g} is not a latitude in (-90, 90) and a longitude in [-180, 180]"
         )
     return (lat, lon, values[2] if len(values) == 3 else 0.0)
 

@@ -7,14 +7,16 @@ negative numbers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields, replace
+from numbers import Real
 from typing import Any
 
 from uavfleet.core.errors import UavfleetError
 
 
 class RewardConfigError(UavfleetError, ValueError):
-    """An unknown reward term name."""
+    """An unknown reward term name, or a weight that is not a finite number."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,6 +40,17 @@ class RewardConfig:
     lfusion_lambda: float = 0.05
     """L-fusion penalty ``-lfusion_lambda * L`` with ``L`` the visits of the entered cell before
     the entry (agent's own map); 0 on a new cell."""
+
+    def __post_init__(self) -> None:
+        # A NaN or infinite weight trains nothing: every return and gradient becomes NaN.
+        weights = {f.name: getattr(self, f.name) for f in fields(self)}
+        bad = {
+            name: value
+            for name, value in weights.items()
+            if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value)
+        }
+        if bad:
+            raise RewardConfigError(f"reward weights must be finite numbers, got {bad}")
 
     @classmethod
     def terms(cls) -> tuple[str, ...]:

@@ -69,6 +69,8 @@ def _resolve(source: ScenarioLike | ScenarioSource) -> ScenarioSource:
         return _from_list([source], source.name)
     if isinstance(source, str | Path):
         text = str(source)
+        if not text.strip():  # Path("") is ".", the current folder: name the real mistake
+            raise SimConfigError("empty env spec; give one like random:20x20:0.1:3 or a file")
         if text.startswith("random:"):
             spec = parse_spec(text)
             return ScenarioSource(text, spec.grid_shape, spec.num_agents, spec)

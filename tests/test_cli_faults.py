@@ -28,12 +28,12 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     a_file.write_text("not a folder\n")
     latin1 = where / "latin1.toml"
     latin1.write_bytes(b'env = "random:20x20:0.1:3" # caf\xe9\n')
-    return {"file": a_file, "latin1": latin1}
+    return {"file": a_file, "latin1": latin1, "dir": where}
 
 
-#: argv (with {file}/{latin1} placeholders) -> a fragment of the one error line.
+#: argv (with {file}/{latin1}/{dir} placeholders) -> a fragment of the one error line.
 REFUSED = [
-    (["sim", "--env", "random:20x20:0.1:3:steps=abc"], "steps must be a positive integer"),
+    (["sim", "--env", "random:20x20:0.1:3:steps=abc"], "steps must be an integer in 1..1000000"),
     (["sim", "--env", "random:20x20:1..2:3"], "density"),
     (["sim", "--env", "random:5000x5000:0.1:3"], "1..256"),
     (["sim", "--env", "random:20x20:0.1:3:min=30x30"], "larger than the map"),
@@ -49,16 +49,38 @@ REFUSED = [
     (["train", "--out", "r", "--set", "gamma=abc"], "gamma = 'abc': expected float"),
     ([*FLY, "--patience", "-3"], "--patience"),
     ([*FLY, "--alt-m", "nan"], "--alt-m: wants a finite number"),
-    ([*FLY, "--alt-m", "-5"], "--alt-m: must be a number > 0"),
+    ([*FLY, "--alt-m", "-5"], "--alt-m: must be a number in (0, 10000]"),
     ([*FLY[:6], "0", *FLY[7:]], "--uavs: must be an integer >= 1"),
     ([*FLY[:2], "udp:127.0.0.1", *FLY[3:]], "after 'udp:'"),
     ([*FLY[:-1], "baseline:nope"], "greedy-noholes, partition"),
     ([*STATUS, "--timeout", "nan"], "--timeout"),
     ([*STATUS, "--timeout", "-1"], "--timeout"),
-    (["mock-vehicle", "--home", "1,2,nan", "--duration", "5"], "--home wants finite numbers"),
+    (["mock-vehicle", "--home", "1,2,nan", "--duration", "5"], "--home: wants finite numbers"),
     (["mock-vehicle", "--home", "91,2"], "latitude"),
     (["sim", "--comm", "shared", "--comm-loss", "0.3"], "need --comm per-agent"),
     (["eval", "--suite", "paper-20x20", "--comm", "shared", "--comm-loss", "0.3"], "per-agent"),
+    # Found by probing each command with huge, empty and wrong-kind values (issue 12's class):
+    # each was an internal error (a numba typing error, an overflow, a 65 TiB allocation, a
+    # UnicodeDecodeError), a memory hang, or a message that named the wrong mistake.
+    (["sim", "--env", "random:20x20:0.1:3:steps=99999999999999999999"], "1..1000000"),
+    (["sim", "--sense-radius", "99999999999999999999"], "sense radius must be a whole"),
+    (["sim", "--env", "random:20x20:0.1:3:sense=1000"], "in 1..256"),
+    (["sim", "--comm-delay", "1000000000000"], "comm delay must be in 0..1000"),
+    (["sim", "--env", "{latin1}"], "is not UTF-8 text"),
+    (["eval", "--suite", "{latin1}"], "is not UTF-8 text"),
+    (["sim", "--env", ""], "empty env spec"),
+    (["eval", "--suite", "paper-20x20", "--seeds", "99999999999999999999"], "--seeds"),
+    (["train", "--out", "r", "--seed", "99999999999999999999"], "seed = 99999999999999999999"),
+    (["train", "--out", "r", "--set", "seed=-1"], "seed = -1: must be in 0..4294967295"),
+    (["train", "--out", "r", "--set", "num_envs=99999999999999999999"], "num_envs = "),
+    (["train", "--out", "r", "--set", "rewards.new_cell=nan"], "finite numbers"),
+    ([*FLY, "--policy", "{file}"], "is a file; give the policy folder"),
+    ([*FLY, "--summary", "{dir}"], "--summary: "),
+    ([*FLY, "--alt-m", "1e39"], "--alt-m: must be a number in (0, 10000]"),
+    ([*FLY, "--cell-size-m", "nan"], "--cell-size-m: wants a finite number"),
+    (["gcs", "--replay", "x", "--alt-m", "1e39"], "--alt-m"),
+    (["plan", "export", "--area", AREA, "--out", "p.plan", "--alt-m", "-1"], "--alt-m"),
+    (["mesh", "--mission", "m", "--store", "{file}"], "--store: "),
 ]
 
 
@@ -66,7 +88,7 @@ REFUSED = [
     ("argv", "fragment"), REFUSED, ids=[" ".join(argv)[-60:] for argv, _ in REFUSED]
 )
 def test_bad_input_is_one_line_and_exit_2(argv, fragment, files, tmp_path):
-    argv = [a.format(file=files["file"], latin1=files["latin1"]) for a in argv]
+    argv = [a.format(**files) for a in argv]
     done = uavfleet(argv, cwd=tmp_path, timeout=60)
     line = one_line_error(done)
     assert done.returncode == 2, done.stderr

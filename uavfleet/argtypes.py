@@ -66,6 +66,13 @@ non_negative_float = float_in(0.0)
 positive_float = float_in(0.0, low_open=True)
 probability = float_in(0.0, 1.0)
 
+#: Heights above home, m. 10 km is past any multirotor's ceiling: a typo like ``1e39`` would
+#: otherwise reach the vehicle as infinity (MAVLink's position fields are float32).
+MAX_ALTITUDE_M = 10_000.0
+altitude_m = float_in(0.0, MAX_ALTITUDE_M, low_open=True)
+#: The step between two vehicles' layers (0: all at one altitude).
+altitude_step_m = float_in(0.0, 1_000.0)
+
 
 def out_folder(text: str) -> Path:
     """A folder to write into: one that does not exist yet (it is created) or a folder, never
@@ -73,6 +80,15 @@ def out_folder(text: str) -> Path:
     path = Path(text)
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"{text} is a file; name a folder to write into")
+    return path
+
+
+def out_file(text: str) -> Path:
+    """A file to write: never an existing folder (found before a command starts, not after a
+    flight or a run, when the file is finally written)."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a folder; name the file to write")
     return path
 
 

@@ -24,7 +24,16 @@ async def run_fleet(
             started.append(vehicle)
             if on_started is not None:
                 on_started(vehicle)
-        await stop.wait()
+        # Until stopped, or until a vehicle's loop dies (a bug): then the whole fleet stops
+        # and the error is raised, rather than a silent vehicle in a process that looks fine.
+        stopping = asyncio.ensure_future(stop.wait())
+        loops = [v.loop_task for v in started if v.loop_task is not None]
+        try:
+            await asyncio.wait([stopping, *loops], return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            stopping.cancel()
     finally:
         for vehicle in started:
             await vehicle.stop()
+    for vehicle in started:
+        vehicle.raise_failure()

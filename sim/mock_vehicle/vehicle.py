@@ -92,6 +92,8 @@ class MockVehicle:
         self._task: asyncio.Task[None] | None = None
         self._stop = asyncio.Event()
         self._io: FaultyLink | None = None
+        self.failure: Exception | None = None
+        """What ended the loop early (a bug), kept by :meth:`stop`; None while all is well."""
 
     # ------------------------------------------------------------------------ lifecycle
     async def start(self) -> None:
@@ -123,8 +125,14 @@ class MockVehicle:
             "mock vehicle up", extra={"event": {"sysid": cfg.sysid, "endpoint": str(cfg.endpoint)}}
         )
 
+    @property
+    def loop_task(self) -> asyncio.Task[None] | None:
+        """The running loop (ends only at :meth:`stop`, or early by a bug); None when stopped."""
+        return self._task
+
     async def stop(self) -> None:
-        """Stop the loop, drop delayed messages, close the endpoint. Safe to call twice."""
+        """Stop the loop, drop delayed messages, close the endpoint. Safe to call twice. A loop
+        that failed is kept in :attr:`failure`; :meth:`run` and ``async with`` raise it."""
         self._stop.set()
         try:
             if self._task is not None:
@@ -132,8 +140,9 @@ class MockVehicle:
                 if task is not asyncio.current_task():
                     try:
                         await task
-                    except Exception:  # a bug in the loop: report it, still release the socket
-                        log.exception("mock vehicle %s loop failed", self.config.sysid)
+                    except Exception as exc:  # a bug in the loop: keep it, release the socket
+                        log.debug("mock vehicle %s loop failed", self.config.sysid, exc_info=exc)
+                        self.failure = exc
         finally:
             if self._io is not None:
                 self._io.cancel_pending()
@@ -148,6 +157,13 @@ class MockVehicle:
             await asyncio.shield(self._task)
         finally:
             await self.stop()
+        self.raise_failure()
+
+    def raise_failure(self) -> None:
+        """Raise what ended the loop early, if anything did: a vehicle that stopped flying
+        must not look like one that is still up."""
+        if self.failure is not None:
+            raise self.failure
 
     async def __aenter__(self) -> MockVehicle:
         await self.start()
@@ -155,6 +171,8 @@ class MockVehicle:
 
     async def __aexit__(self, *exc: object) -> None:
         await self.stop()
+        if exc[0] is None:
+            self.raise_failure()
 
     @property
     def link(self) -> MavlinkLink:

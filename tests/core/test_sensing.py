@@ -52,10 +52,12 @@ def test_sensed_cells_give_what_sensing_the_map_of_those_cells_gives():
     assert sense_cells(from_hits, np.zeros((0, 2)), (2, 2), 1).shape == (0, 2)
 
 
-@pytest.mark.parametrize("radius", [0, -1, 1.5, True])
-def test_a_radius_below_one_is_refused(radius):
-    with pytest.raises(SensingError, match=">= 1"):
+@pytest.mark.parametrize("radius", [0, -1, 1.5, True, 257, 10**20])
+def test_a_radius_outside_one_to_the_largest_grid_is_refused(radius):
+    # 10**20 reached the compiled kernels and failed there, as a numba typing error
+    with pytest.raises(SensingError, match=r"in 1\.\.256"):
         check_radius(radius)
+    assert check_radius(256) == 256
 
 
 def test_the_obstacle_layer_merges_by_or_and_survives_the_codec():

@@ -61,7 +61,7 @@ def test_to_scenario_errors():
         area.to_scenario(num_agents=34)
     with pytest.raises(AreaError, match="on an obstacle"):
         area.to_scenario(starts=[(1, 3)])
-    with pytest.raises(AreaError, match="max_steps must be positive"):
+    with pytest.raises(AreaError, match=r"max_steps must be in 1\.\.1000000"):
         area.to_scenario(max_steps=0)
 
 

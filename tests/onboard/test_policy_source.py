@@ -45,6 +45,13 @@ def test_an_unknown_policy_names_the_packaged_ones(tmp_path, monkeypatch):
         load_policy("paper-30x30")
 
 
+def test_a_file_named_as_the_policy_is_called_a_file_not_missing():
+    # "no such folder" for a file that exists misled: the user named the folder's policy.pt
+    named = REPO / "policies" / policies.DEFAULT / "policy.pt"
+    with pytest.raises(UavfleetError, match=r"policy\.pt' is a file; give the policy folder"):
+        load_policy(str(named))
+
+
 def test_a_size_agnostic_policy_flies_each_area_on_its_own_grid_within_its_limits(tmp_path):
     from uavfleet.onboard.runner import prepare_grid
 

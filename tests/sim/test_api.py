@@ -184,6 +184,25 @@ def test_bad_actions_and_options_are_refused(make_scenario):
     assert env.options.rewards.lazy == 0.0 and env.options.rewards.new_cell == 2.0
 
 
+def test_values_past_any_real_run_are_refused_before_anything_is_allocated(make_scenario):
+    """Each was a traceback: a 65 TiB delay queue, an int64 overflow, a NaN-trained policy."""
+    from uavfleet.core.errors import UavfleetError
+
+    scn = make_scenario(["...", "..."], [(0, 0), (1, 2)], (0, 0))
+    with pytest.raises(sim.CommConfigError, match=r"comm delay must be in 0\.\.1000 steps"):
+        sim.make_env(scn, comm="per-agent", comm_delay=10**12)
+    assert sim.make_env(scn, comm="per-agent", comm_delay=1000).options.comm.delay == 1000
+    for weight in (float("nan"), float("inf")):
+        with pytest.raises(UavfleetError, match="reward weights must be finite numbers"):
+            sim.make_env(scn, rewards={"new_cell": weight})
+    with pytest.raises(UavfleetError, match=r"steps must be an integer in 1\.\.1000000"):
+        sim.make_env("random:8x8:0.1:2:steps=99999999999999999999")
+    with pytest.raises(UavfleetError, match=r"max_steps must be in 1\.\.1000000"):
+        make_scenario(["..."], [(0, 0)], (0, 0), max_steps=10**20)
+    with pytest.raises(sim.SimConfigError, match="empty env spec"):
+        sim.make_env("")  # it used to read the current folder as the scenario file
+
+
 def test_critic_state_channels(make_scenario):
     scn = make_scenario(["....", "...."], [(0, 0), (1, 3)], (1, 0), max_steps=10)
     env = sim.make_env(scn)

@@ -185,3 +185,42 @@ async def test_cli_bad_option_exits_2_without_traceback():
         _out, err = await proc.communicate()
     assert proc.returncode == 2
     assert err.decode().startswith("error: ") and "Traceback" not in err.decode()
+
+
+def test_a_vehicle_loop_that_fails_ends_the_command_with_the_bug_status(monkeypatch, capsys):
+    """It used to log the error and keep the process up, silent, until its --duration, then
+    exit 0. Without a --duration it would never end: the file's timeout fails the test."""
+    from sim.mock_vehicle.copter import Copter
+    from uavfleet.cli import EXIT_INTERNAL, main
+
+    real_advance, calls = Copter.advance, []
+
+    def failing_advance(self, now):
+        calls.append(now)
+        if len(calls) > 20:  # once it has flown a little
+            raise RuntimeError("the physics blew up")
+        return real_advance(self, now)
+
+    monkeypatch.setattr(Copter, "advance", failing_advance)
+    status = main(["mock-vehicle", "--listen", "udpin:127.0.0.1:0", "--count", "1"])
+    out, err = capsys.readouterr()
+    assert status == EXIT_INTERNAL
+    assert out.startswith("mock-vehicle sysid=1 ")  # it was up, then its loop failed
+    assert err.count("\n") == 1 and "RuntimeError: the physics blew up" in err
+    assert "Traceback" not in err and "mock-vehicle stopped" not in err
+
+
+async def test_a_failed_loop_is_raised_by_run_and_by_the_context_manager(monkeypatch):
+    from sim.mock_vehicle import MockVehicle, MockVehicleConfig
+    from sim.mock_vehicle.copter import Copter
+
+    def failing_advance(self, now):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(Copter, "advance", failing_advance)
+    config = MockVehicleConfig(sysid=1, listen="udpin:127.0.0.1:0")
+    with pytest.raises(RuntimeError, match="boom"):
+        await MockVehicle(config).run()
+    with pytest.raises(RuntimeError, match="boom"):
+        async with MockVehicle(config) as vehicle:
+            await asyncio.wait([vehicle.loop_task])  # it ends at once: its first step fails

@@ -125,7 +125,7 @@ def test_a_lost_uav_stops_and_vanishes_from_view_after_its_lease():
 
 
 @pytest.mark.parametrize("bad, match", [
-    ({"sense_radius": 0}, ">= 1"),
+    ({"sense_radius": 0}, r"in 1\.\.256"),
     ({"hidden_obstacles": 1.5}, r"\[0, 1\]"),
     ({"lose_uavs": -1}, ">= 0"),
 ])  # fmt: skip

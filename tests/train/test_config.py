@@ -90,6 +90,12 @@ def test_to_toml_round_trips(tmp_path):
         ("share_experience=true", ["share_experience", "ippo"]),
         ("minibatch_size=100000", ["minibatch_size", "100000"]),
         ("hidden=[]", ["hidden"]),
+        # internal errors before the bounds (an overflow, a dimension past numpy's, a seeder)
+        ("num_envs=99999999999999999999", ["num_envs", "1..4096"]),
+        ("num_steps=1000000000", ["num_steps", "1..100000"]),
+        ("seed=-1", ["seed", "-1", "0..4294967295"]),
+        ("seed=99999999999999999999", ["seed", "0..4294967295"]),
+        ("rewards.new_cell=nan", ["rewards", "finite"]),
     ],
 )
 def test_bad_values_name_the_key_and_the_value(override, words):

@@ -31,6 +31,9 @@ from uavfleet.core.planning import distance_from
 #: Largest grid side in cells, for scenario files, spec strings and area files alike: policies
 #: are trained on grids far smaller, and a side of thousands (a typo) would ask for gigabytes.
 MAX_GRID_SIDE = 256
+#: Longest episode in steps. A 256x256 map has 65,536 cells, so more than a million steps is a
+#: typo, and the simulator keeps step counts in fixed-width integers that a larger one overflows.
+MAX_EPISODE_STEPS = 1_000_000
 
 OBSTACLE_CHAR = "#"
 HIDDEN_CHAR = "?"  # an obstacle that is not declared: found only by sensing
@@ -203,9 +206,10 @@ def validate(scn: Scenario) -> None:
         )
     if not scn.starts:
         raise ScenarioError(f"scenario {scn.name!r}: at least one start cell is needed")
-    if scn.max_steps <= 0:
+    if not 1 <= scn.max_steps <= MAX_EPISODE_STEPS:
         raise ScenarioError(
-            f"scenario {scn.name!r}: max_steps must be positive, got {scn.max_steps}"
+            f"scenario {scn.name!r}: max_steps must be in 1..{MAX_EPISODE_STEPS}, "
+            f"got {scn.max_steps}"
         )
     for label, cell in [*((f"start {i}", s) for i, s in enumerate(scn.starts)), ("base", scn.base)]:
         if not (0 <= cell.row < shape[0] and 0 <= cell.col < shape[1]):
@@ -293,6 +297,10 @@ def _read_json(path: str | Path) -> Any:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{path} is not UTF-8 text (byte {exc.start}); a scenario file is JSON"
+        ) from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -395,8 +403,8 @@ def generate_scenario(
         start_cells = tuple(Cell(*map(int, free[i])) for i in order[:num_agents])
     else:
         raise ScenarioError(f"unknown start mode {starts!r}; use 'random' or 'base'")
-    if max_steps <= 0:
-        raise ScenarioError(f"max_steps must be positive, got {max_steps}")
+    if not 1 <= max_steps <= MAX_EPISODE_STEPS:
+        raise ScenarioError(f"max_steps must be in 1..{MAX_EPISODE_STEPS}, got {max_steps}")
     # One connected free component, distinct free starts and base: valid by construction.
     return Scenario._valid_by_construction(name, obstacles, start_cells, base, max_steps)
 
@@ -492,8 +500,10 @@ def parse_spec(text: str) -> RandomSpec:
                 raise ScenarioError(f"spec {text!r}: starts must be random or base")
             options["starts"] = value
         elif key == "steps":
-            if not value.isdigit() or int(value) < 1:
-                raise ScenarioError(f"spec {text!r}: steps must be a positive integer")
+            if not value.isdigit() or not 1 <= int(value) <= MAX_EPISODE_STEPS:
+                raise ScenarioError(
+                    f"spec {text!r}: steps must be an integer in 1..{MAX_EPISODE_STEPS}"
+                )
             options["max_steps"] = int(value)
         elif key == "pad":
             options["pad"] = _size(value, "pad")

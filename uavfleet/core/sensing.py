@@ -27,12 +27,17 @@ class SensingError(UavfleetError, ValueError):
     """A sense radius that cannot be used."""
 
 
+#: A radius this large already covers the largest grid (256 cells a side) from any cell; a
+#: larger one is a typo, and past 64 bits it no longer fits the compiled kernels' integers.
+MAX_SENSE_RADIUS = 256
+
+
 def check_radius(radius: int) -> int:
-    """``radius`` if it is a usable sense radius (a whole number >= 1)."""
-    if isinstance(radius, bool) or int(radius) != radius or radius < 1:
+    """``radius`` if it is a usable sense radius (a whole number in 1..MAX_SENSE_RADIUS)."""
+    if isinstance(radius, bool) or int(radius) != radius or not 1 <= radius <= MAX_SENSE_RADIUS:
         raise SensingError(
-            f"sense radius must be a whole number of cells >= 1 (a UAV must sense the cells it "
-            f"can move into), got {radius!r}"
+            f"sense radius must be a whole number of cells in 1..{MAX_SENSE_RADIUS} (a UAV "
+            f"must sense the cells it can move into), got {radius!r}"
         )
     return int(radius)
 

@@ -16,7 +16,13 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from uavfleet.argtypes import non_negative_int, out_folder, positive_int, refuse_overwrite
+from uavfleet.argtypes import (
+    int_in,
+    non_negative_int,
+    out_folder,
+    positive_int,
+    refuse_overwrite,
+)
 from uavfleet.baselines import expand_baseline_names
 from uavfleet.core.atomic import atomic_write_text
 from uavfleet.evaluate.conditions import add_terrain_arguments, terrain_kwargs
@@ -34,6 +40,9 @@ from uavfleet.ray_cluster import add_engine_arguments, engine_session
 if TYPE_CHECKING:
     from uavfleet.core import Scenario
     from uavfleet.evaluate.table import Summary
+
+#: Most repeats per map: ten thousand runs of each map are past any use.
+MAX_SEEDS = 10_000
 
 #: What a run writes into ``--out`` and what ``--force`` allows it to replace.
 OUTPUTS = ("results.jsonl", "table.md", "config.json")
@@ -66,7 +75,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--maps", type=positive_int, default=None, metavar="K", help="first K maps only"
     )
     parser.add_argument(
-        "--seeds", type=positive_int, default=1, metavar="S", help="repeats per map"
+        # Every (method, repeat, chunk) task is listed before the first runs: a huge count
+        # (a typo) would fill the memory instead of starting.
+        "--seeds",
+        type=int_in(1, MAX_SEEDS),
+        default=1,
+        metavar="S",
+        help="repeats per map",
     )
     parser.add_argument("--seed", type=non_negative_int, default=0, help="base seed")
     add_sim_arguments(parser)

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from uavfleet.argtypes import non_negative_int, positive_float
+from uavfleet.argtypes import non_negative_int, out_folder, positive_float
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.fusion import FusionMap
 from uavfleet.fusion import codec
@@ -48,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="ENDPOINT",
         help="zenoh endpoints to connect to (other daemons or vehicles)",
     )
-    parser.add_argument("--store", type=Path, help="directory for the persisted fused map")
+    parser.add_argument("--store", type=out_folder, help="directory for the persisted fused map")
     parser.add_argument("--key-file", type=Path, help="mission key file (hex); signs messages")
     parser.add_argument(
         "--lease-s", type=positive_float, default=3.0, help="zenoh link lease, seconds"

@@ -20,7 +20,7 @@ import signal
 import sys
 from pathlib import Path
 
-from uavfleet.argtypes import positive_float
+from uavfleet.argtypes import altitude_m, altitude_step_m, positive_float
 from uavfleet.core.errors import UavfleetError
 
 READY_LINE = "ground station ready"
@@ -73,10 +73,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lease-s", type=positive_float, default=3.0, help="Zenoh link lease, s")
     parser.add_argument("--zenoh-config", help="Zenoh JSON5 config file, passed through (TLS)")
     parser.add_argument(
-        "--alt-m", type=positive_float, default=20.0, help="the fleet's layer 0 altitude (as fly)"
+        "--alt-m", type=altitude_m, default=20.0, help="the fleet's layer 0 altitude (as fly)"
     )
     parser.add_argument(
-        "--alt-sep-m", type=positive_float, default=3.0, help="the fleet's altitude step (as fly)"
+        "--alt-sep-m", type=altitude_step_m, default=3.0, help="the fleet's altitude step (as fly)"
     )
 
 

@@ -14,7 +14,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from uavfleet.argtypes import positive_float
+from uavfleet.argtypes import altitude_m
 from uavfleet.core.errors import UavfleetError
 
 
@@ -23,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--area", required=True, help="area file (origin JSON, GeoJSON, ...)")
     parser.add_argument("--out", type=Path, required=True, help="the .plan file to write")
     parser.add_argument(
-        "--alt-m", type=positive_float, default=20.0, help="take-off and survey altitude above home"
+        "--alt-m", type=altitude_m, default=20.0, help="take-off and survey altitude above home"
     )
     parser.add_argument("--force", action="store_true", help="replace an existing --out file")
 

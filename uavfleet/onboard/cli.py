@@ -20,10 +20,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from uavfleet.argtypes import (
+    altitude_m,
+    altitude_step_m,
     float_in,
     int_in,
     non_negative_float,
     non_negative_int,
+    out_file,
     positive_float,
     positive_int,
 )
@@ -37,8 +40,8 @@ if TYPE_CHECKING:
 
 #: The flight group's numeric options: flag, type (checks the range), default, help.
 _FLIGHT_NUMBERS: tuple[tuple[str, Callable[[str], Any], float, str], ...] = (
-    ("--alt-m", positive_float, 20.0, "altitude of layer 0 above home, m"),
-    ("--alt-sep-m", non_negative_float, 3.0, "altitude step per vehicle id, m"),
+    ("--alt-m", altitude_m, 20.0, "altitude of layer 0 above home, m"),
+    ("--alt-sep-m", altitude_step_m, 3.0, "altitude step per vehicle id, m"),
     ("--patience", non_negative_int, 5, "decisions without progress before the planner fallback"),
     ("--reserve-pct", float_in(0.0, 100.0), 20.0, "battery to land with"),
     ("--ready-timeout-s", positive_float, 30.0, "wait this long for a ready vehicle"),
@@ -64,7 +67,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--area", required=True, help="area file (origin JSON, GeoJSON, KML or KMZ)"
     )
     parser.add_argument(
-        "--cell-size-m", type=float, help="cell size of a drawn area (GeoJSON, KML; KML: 10 m)"
+        "--cell-size-m",
+        type=positive_float,
+        help="cell size of a drawn area (GeoJSON, KML; KML: 10 m)",
     )
     parser.add_argument(
         "--policy",
@@ -89,7 +94,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--source-system", type=int_in(1, 255), default=254, help="our MAVLink system id"
     )
     parser.add_argument("--log", dest="log_path", help="flight log (JSON lines)")
-    parser.add_argument("--summary", help="also write the end summary to this JSON file")
+    parser.add_argument(
+        "--summary", type=out_file, help="also write the end summary to this JSON file"
+    )
 
 
 def options_from(args: argparse.Namespace) -> FlyOptions:
@@ -149,6 +156,14 @@ def options_from(args: argparse.Namespace) -> FlyOptions:
     )
 
 
+def _check_writable(path: Path) -> None:
+    """The summary is written when the flight ends: a folder it cannot be written into is
+    refused before take-off (its parents are made, as the flight log's are)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not os.access(path.parent, os.W_OK | os.X_OK):
+        raise UavfleetError(f"--summary {path}: cannot write into {path.parent}")
+
+
 async def _fly_until_stopped(options: FlyOptions) -> FlightSummary:
     """Fly; SIGTERM cancels the mission like Ctrl-C does (the agent then hands the vehicle to
     its autopilot's return to launch)."""
@@ -168,6 +183,8 @@ def run(args: argparse.Namespace) -> int:
     # Batch-1 inference is fastest on one thread; torch reads this when the runtime imports it.
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     options = options_from(args)
+    if args.summary:
+        _check_writable(args.summary)
     summary = asyncio.run(_fly_until_stopped(options))
     if args.summary:
         atomic_write_text(Path(args.summary), to_json(summary.to_dict()) + "\n")

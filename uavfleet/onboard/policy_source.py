@@ -47,6 +47,11 @@ def load_policy(spec: str) -> LoadedPolicy:
         policy = make_baseline(name)
         return LoadedPolicy(policy, f"baseline:{policy.name}", None, "baseline")
     path = Path(spec)
+    if path.exists() and not path.is_dir():  # e.g. the folder's policy.pt named instead
+        raise UavfleetError(
+            f"policy {spec!r} is a file; give the policy folder (with policy.pt and card.json), "
+            "a packaged policy name or baseline:NAME"
+        )
     if not path.is_dir():
         packaged = policies.find(spec)
         if packaged is None:

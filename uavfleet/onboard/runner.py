@@ -68,7 +68,8 @@ def prepare_grid(
     from uavfleet.geo import load_area
 
     area = load_area(area_path, cell_size_m=cell_size_m)
-    loaded.check_fits(*area.obstacles.shape, uavs)
+    rows, cols = area.obstacles.shape
+    loaded.check_fits(rows, cols, uavs)
     grid = make_grid(
         area.obstacles, area.base_cell, loaded.grid_shape, policy_name=f"policy {loaded.name}"
     )

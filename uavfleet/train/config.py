@@ -11,6 +11,7 @@ import ast
 import dataclasses
 import inspect
 import itertools
+import math
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -263,6 +264,11 @@ def _validate(cfg: TrainConfig) -> None:
     for key in (*positive, "minibatch_size", "update_epochs"):
         if getattr(cfg, key) < 1:
             raise bad(key, "must be at least 1")
+    # Bounds past any real run: a typo beyond them asked for terabytes, or overflowed the
+    # seeders, in a traceback (the seed leaves room for the offsets added to it).
+    for key, most in (("num_envs", 4096), ("num_steps", 100_000), ("seed", 2**32 - 1)):
+        if not 0 <= getattr(cfg, key) <= most:
+            raise bad(key, f"must be in {0 if key == 'seed' else 1}..{most}")
     if not cfg.env:
         raise bad("env", "at least one env spec is needed")
     if cfg.mode not in MODES:
@@ -313,8 +319,8 @@ def _validate(cfg: TrainConfig) -> None:
 
         if cfg.imitate_teacher not in BASELINE_NAMES:
             raise bad("imitate_teacher", f"must be '' or one of {', '.join(BASELINE_NAMES)}")
-    if not all(isinstance(v, int | float) for v in dict(cfg.rewards).values()):
-        raise bad("rewards", "values must be numbers")
+    if not all(isinstance(v, int | float) and math.isfinite(v) for v in dict(cfg.rewards).values()):
+        raise bad("rewards", "values must be finite numbers")
 
 
 # --------------------------------------------------------------------------- presets

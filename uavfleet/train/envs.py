@@ -86,17 +86,17 @@ class ConcatVectorEnv:
 
 def sim_options(cfg: TrainConfig) -> dict[str, Any]:
     """Keyword options for ``sim.make_vector_env`` from the config."""
-    import sim
-
     options: dict[str, Any] = {"comm": cfg.comm, "auto_return": cfg.auto_return}
     if cfg.comm == "per-agent":
         options.update(comm_loss=cfg.comm_loss, comm_delay=cfg.comm_delay)
     if cfg.obs_noise:
         options["obs_noise"] = cfg.obs_noise
     if cfg.rewards:
+        from sim.rewards import RewardConfig, RewardConfigError
+
         try:
-            options["rewards"] = sim.RewardConfig(**dict(cfg.rewards))
-        except TypeError as exc:
+            options["rewards"] = RewardConfig.from_dict(dict(cfg.rewards))
+        except RewardConfigError as exc:
             raise ConfigError(f"rewards = {dict(cfg.rewards)!r}: {exc}") from None
     return options
 
