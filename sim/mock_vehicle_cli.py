@@ -26,6 +26,7 @@ from sim.mock_vehicle import (
     MockVehicleError,
     run_fleet,
 )
+from sim.mock_vehicle.config import MAX_TIME_SCALE
 from sim.mock_vehicle.proximity import load_obstacles
 from uavfleet.argtypes import (
     float_in,
@@ -108,7 +109,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--count", type=int_in(1, 250), default=1, help="vehicles to run (ids and ports +1 each)"
     )
     parser.add_argument(
-        "--time-scale", type=positive_float, default=1.0, help="simulated s per wall s"
+        "--time-scale",
+        type=float_in(0.0, MAX_TIME_SCALE, low_open=True),
+        default=1.0,
+        help="simulated s per wall s",
     )
     parser.add_argument(
         "--cruise-speed", type=positive_float, default=5.0, help="m/s (WPNAV_SPEED)"
@@ -179,7 +183,8 @@ def build_configs(args: argparse.Namespace) -> list[MockVehicleConfig]:
     text = args.listen if args.listen is not None else (args.out or "udpout:127.0.0.1:14550")
     try:
         base = Endpoint.parse(text)
-        key = signing_key_from_text(args.signing_key) if args.signing_key else None
+        # An empty --signing-key (an unset variable) is refused, never read as "unsigned".
+        key = None if args.signing_key is None else signing_key_from_text(args.signing_key)
     except MavlinkError as exc:
         raise MockVehicleError(str(exc)) from None
     if base.kind == "serial":

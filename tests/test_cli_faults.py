@@ -81,6 +81,10 @@ REFUSED = [
     (["gcs", "--replay", "x", "--alt-m", "1e39"], "--alt-m"),
     (["plan", "export", "--area", AREA, "--out", "p.plan", "--alt-m", "-1"], "--alt-m"),
     (["mesh", "--mission", "m", "--store", "{file}"], "--store: "),
+    (["mock-vehicle", "--time-scale", "1e300", "--duration", "1"], "--time-scale: must be"),
+    # an empty key (say --signing-key "$KEY" with KEY unset) flew unsigned without a word
+    ([*FLY, "--signing-key", ""], "empty MAVLink signing key"),
+    (["mock-vehicle", "--signing-key", "", "--duration", "1"], "empty MAVLink signing key"),
 ]
 
 

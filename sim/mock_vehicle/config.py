@@ -13,6 +13,10 @@ from uavfleet.mavlink.errors import MavlinkError
 
 #: ArduPilot's SITL home at Canberra Model Aircraft Club, the default everyone recognizes.
 DEFAULT_HOME = (-35.363261, 149.165230, 584.0)
+#: Fastest simulated clock. Each wall second integrates ``time_scale / MAX_STEP_S`` physics
+#: steps (20,000 at 1000x), done inside one turn of the event loop: far beyond, one turn never
+#: ends, and the vehicle goes silent and deaf even to SIGTERM (1e300 did).
+MAX_TIME_SCALE = 1000.0
 
 #: Default stream rates in simulated Hz (ArduPilot-like SRn defaults for a companion link).
 DEFAULT_RATES_HZ: dict[str, float] = {
@@ -83,8 +87,10 @@ class MockVehicleConfig:
         lat, lon, _alt = self.home
         if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
             raise MockVehicleError(f"home {lat},{lon} is not a valid latitude,longitude")
-        if not self.time_scale > 0:
-            raise MockVehicleError(f"time_scale must be > 0, got {self.time_scale}")
+        if not 0 < self.time_scale <= MAX_TIME_SCALE:
+            raise MockVehicleError(
+                f"time_scale must be in (0, {MAX_TIME_SCALE:g}], got {self.time_scale}"
+            )
         for name in (
             "cruise_speed_m_s",
             "accel_m_s2",

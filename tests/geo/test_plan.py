@@ -109,6 +109,8 @@ def test_export_refuses_what_it_cannot_write_and_overwrites_nothing(tmp_path):
         (("--area", area, "--out", str(tmp_path / "no" / "m.plan")), "does not exist"),
         (("--area", str(tmp_path / "none.json"), "--out", str(tmp_path / "m.plan")), "none.json"),
         (("--area", area, "--out", str(tmp_path / "m.plan"), "--alt-m", "nan"), "--alt-m"),
+        # a folder no file can be made in (as root too): named as --out, not its temporary
+        (("--area", area, "--out", "/proc/m.plan"), "--out /proc/m.plan: cannot write it"),
     ]
     for args, message in cases:
         out = export(*args)

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
 from pathlib import Path
 
 from uavfleet.argtypes import altitude_m
+from uavfleet.core.atomic import atomic_write_text
 from uavfleet.core.errors import UavfleetError
 
 
@@ -40,16 +39,10 @@ def run(args: argparse.Namespace) -> int:
     if not out.parent.is_dir():
         raise UavfleetError(f"--out {out}: the folder {out.parent} does not exist")
     document = plan_document(load_area(args.area), alt_m=args.alt_m)
-    # Written whole or not at all: a temporary beside the target, then renamed over it.
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(document, f, indent=4)
-            f.write("\n")
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    try:  # written whole or not at all
+        atomic_write_text(out, json.dumps(document, indent=4) + "\n")
+    except OSError as exc:  # the error would name the temporary file, not --out
+        raise UavfleetError(f"--out {out}: cannot write it: {exc.strerror or exc}") from None
     polygons = document["geoFence"]["polygons"]
     print(
         f"wrote {out}: a geofence of 1 inclusion and {len(polygons) - 1} exclusion polygon(s), "

@@ -118,7 +118,7 @@ def options_from(args: argparse.Namespace) -> FlyOptions:
                 f"cannot read the mesh key {args.mesh_key_file}: {exc.strerror}"
             ) from None
     signing = None
-    if args.signing_key:
+    if args.signing_key is not None:  # an empty key (an unset variable) is refused, not unsigned
         from uavfleet.mavlink import signing_key_from_text
 
         signing = signing_key_from_text(args.signing_key)

@@ -255,8 +255,9 @@ def test_config_validation():
         MockVehicleConfig(out="bogus:1")
     with pytest.raises(MockVehicleError, match="sysid"):
         MockVehicleConfig(out="udpout:127.0.0.1:1", sysid=0)
-    with pytest.raises(MockVehicleError, match="time_scale"):
-        MockVehicleConfig(out="udpout:127.0.0.1:1", time_scale=0)
+    for scale in (0, 1e300):  # 1e300: one turn of its loop integrated forever
+        with pytest.raises(MockVehicleError, match=r"time_scale must be in \(0, 1000\]"):
+            MockVehicleConfig(out="udpout:127.0.0.1:1", time_scale=scale)
     with pytest.raises(MockVehicleError, match="latitude"):
         MockVehicleConfig(out="udpout:127.0.0.1:1", home=(95.0, 0.0, 0.0))
     with pytest.raises(MockVehicleError, match="rates_hz"):
