@@ -55,6 +55,10 @@ REFUSED = [
     ([*FLY[:-1], "baseline:nope"], "greedy-noholes, partition"),
     ([*STATUS, "--timeout", "nan"], "--timeout"),
     ([*STATUS, "--timeout", "-1"], "--timeout"),
+    # 1e300 s overflowed Zenoh's milliseconds and was reported as "no connection"
+    ([*STATUS, "--timeout", "1e300"], "--timeout: must be a number in (0, 3600]"),
+    # a broken Zenoh config was reported as "no connection"; and no Rust source path
+    ([*STATUS, "--zenoh-config", "{file}"], "zenoh config file"),
     (["mock-vehicle", "--home", "1,2,nan", "--duration", "5"], "--home: wants finite numbers"),
     (["mock-vehicle", "--home", "91,2"], "latitude"),
     (["sim", "--comm", "shared", "--comm-loss", "0.3"], "need --comm per-agent"),
@@ -82,6 +86,7 @@ REFUSED = [
     (["plan", "export", "--area", AREA, "--out", "p.plan", "--alt-m", "-1"], "--alt-m"),
     (["mesh", "--mission", "m", "--store", "{file}"], "--store: "),
     (["mock-vehicle", "--time-scale", "1e300", "--duration", "1"], "--time-scale: must be"),
+    (["export", "x", "--out", "p", "--evaluation", "{latin1}"], "--evaluation"),
     # an empty key (say --signing-key "$KEY" with KEY unset) flew unsigned without a word
     ([*FLY, "--signing-key", ""], "empty MAVLink signing key"),
     (["mock-vehicle", "--signing-key", "", "--duration", "1"], "empty MAVLink signing key"),
@@ -97,7 +102,7 @@ def test_bad_input_is_one_line_and_exit_2(argv, fragment, files, tmp_path):
     line = one_line_error(done)
     assert done.returncode == 2, done.stderr
     assert fragment in line
-    assert "<class" not in line and "'all'" not in line
+    assert "<class" not in line and "'all'" not in line and ".cargo" not in line
     assert done.stdout == ""  # nothing started: the mock vehicle never says it is up
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # and nothing was written
 

@@ -11,16 +11,21 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from uavfleet.argtypes import non_negative_int, out_folder, positive_float
+from uavfleet.argtypes import float_in, non_negative_int, out_folder, positive_float
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.fusion import FusionMap
 from uavfleet.fusion import codec
 from uavfleet.fusion.config import MeshConfig, SessionError
 from uavfleet.fusion.keys import MissionKeys, load_mission_key
 from uavfleet.fusion.query import query_bodies
-from uavfleet.fusion.session import AsyncSession
+from uavfleet.fusion.session import AsyncSession, build_config
 
 READY_LINE = "mesh daemon ready"
+
+#: Longest wait and lease, s: Zenoh takes them in integer milliseconds, and a larger value (a
+#: typo such as 1e300) failed as a config error that status then reported as "no connection".
+MAX_WAIT_S = 3600.0
+seconds = float_in(0.0, MAX_WAIT_S, low_open=True)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,9 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--store", type=out_folder, help="directory for the persisted fused map")
     parser.add_argument("--key-file", type=Path, help="mission key file (hex); signs messages")
-    parser.add_argument(
-        "--lease-s", type=positive_float, default=3.0, help="zenoh link lease, seconds"
-    )
+    parser.add_argument("--lease-s", type=seconds, default=3.0, help="zenoh link lease, seconds")
     parser.add_argument("--zenoh-config", help="zenoh JSON5 config file, passed through (TLS)")
     parser.add_argument(
         "--multicast-scouting", action="store_true", help="also find nodes by UDP multicast"
@@ -71,7 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--timeout",
-        type=positive_float,
+        type=seconds,
         default=None,
         help="status: seconds to wait for answers (default 2); return: for every vehicle to "
         "acknowledge (default 10)",
@@ -146,6 +149,7 @@ async def _daemon(args: argparse.Namespace, key: bytes | None) -> int:
 async def _status(args: argparse.Namespace, key: bytes | None) -> int:
     keys = MissionKeys(args.mission)
     settings = _node(args, key, "client", connect_timeout_s=args.timeout)
+    build_config(settings)  # a bad --zenoh-config is its own error, not "no connection"
     try:
         session = await AsyncSession.open(settings)
     except SessionError as exc:

@@ -25,6 +25,12 @@ log = logging.getLogger(__name__)
 CLIENT_CONNECT_TIMEOUT_S = 10.0
 
 
+def zenoh_reason(exc: BaseException) -> str:
+    """Zenoh's message without the Rust source location it ends with (``at /root/.cargo/...``),
+    which tells a user nothing."""
+    return str(exc).split(" at /", 1)[0]
+
+
 def build_config(settings: MeshConfig) -> zenoh.Config:
     """A ``zenoh.Config`` from a node's mesh config (JSON5 values, as ``insert_json5`` wants)."""
     if settings.zenoh_config_file is not None:
@@ -34,7 +40,7 @@ def build_config(settings: MeshConfig) -> zenoh.Config:
         try:
             config = zenoh.Config.from_file(str(path))
         except Exception as exc:  # zenoh raises its own ZError with the parser's message
-            raise SessionError(f"zenoh config file {path}: {exc}") from None
+            raise SessionError(f"zenoh config file {path}: {zenoh_reason(exc)}") from None
     else:
         config = zenoh.Config()
     lease_ms = max(1, round(settings.lease_s * 1000))
@@ -64,7 +70,7 @@ def build_config(settings: MeshConfig) -> zenoh.Config:
         try:
             config.insert_json5(key, json.dumps(value))
         except Exception as exc:
-            raise SessionError(f"zenoh config {key}={value!r}: {exc}") from None
+            raise SessionError(f"zenoh config {key}={value!r}: {zenoh_reason(exc)}") from None
     return config
 
 
@@ -98,8 +104,9 @@ class AsyncSession:
             # Opening can take ~0.5 s (scouting delay): keep it off the loop.
             session = await asyncio.to_thread(zenoh.open, config)
         except Exception as exc:
-            detail = str(exc).split(" at /", 1)[0]  # drop zenoh's source location
-            raise SessionError(f"cannot open a zenoh session ({settings.mode}): {detail}") from None
+            raise SessionError(
+                f"cannot open a zenoh session ({settings.mode}): {zenoh_reason(exc)}"
+            ) from None
         return cls(session, loop)
 
     @property

@@ -41,9 +41,11 @@ def run(args: argparse.Namespace) -> int:
     evaluation = None
     if args.evaluation:
         try:
-            evaluation = json.loads(Path(args.evaluation).read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise UavfleetError(f"--evaluation {args.evaluation}: {exc}") from None
+            evaluation = json.loads(Path(args.evaluation).read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise UavfleetError(f"--evaluation {args.evaluation}: {exc.strerror}") from None
+        except ValueError as exc:  # not JSON, or not UTF-8 text (a UnicodeDecodeError)
+            raise UavfleetError(f"--evaluation {args.evaluation}: not JSON text: {exc}") from None
         if not isinstance(evaluation, dict):
             raise UavfleetError(f"--evaluation {args.evaluation}: must hold a JSON object")
     nets, cfg, state = nets_from_checkpoint(src)
