@@ -79,7 +79,9 @@ REFUSED = [
     (["train", "--out", "r", "--set", "num_envs=99999999999999999999"], "num_envs = "),
     (["train", "--out", "r", "--set", "rewards.new_cell=nan"], "finite numbers"),
     ([*FLY, "--policy", "{file}"], "is a file; give the policy folder"),
+    # the summary is written after the flight: where it cannot go is refused before take-off
     ([*FLY, "--summary", "{dir}"], "--summary: "),
+    ([*FLY, "--summary", "/proc/uavfleet/summary.json"], "/proc/uavfleet"),
     ([*FLY, "--alt-m", "1e39"], "--alt-m: must be a number in (0, 10000]"),
     ([*FLY, "--cell-size-m", "nan"], "--cell-size-m: wants a finite number"),
     (["gcs", "--replay", "x", "--alt-m", "1e39"], "--alt-m"),
@@ -111,7 +113,9 @@ def test_resume_refuses_what_it_would_drop(tmp_path):
     run = tmp_path / "run"
     run.mkdir()
     (run / "checkpoint.pt").write_bytes(b"an earlier run")
-    for extra in (["--set", "gamma=0.5"], ["--env", "random:10x10:0.1:2"], ["--seed", "0"]):
+    dropped = [["--set", "gamma=0.5"], ["--env", "random:10x10:0.1:2"], ["--seed", "0"]]
+    dropped += [["--preset", "fast"], ["--mode", "ippo"], ["--config", str(run / "c.toml")]]
+    for extra in dropped:
         done = uavfleet(["train", "--out", str(run), "--resume", *extra], timeout=60)
         assert done.returncode == 2
         line = one_line_error(done)
