@@ -271,8 +271,9 @@ def test_fly_refuses_a_bad_cell_size_on_one_line(tmp_path):
     write(tmp_path, "field.kml", L_FIELD)
     result = uavfleet(*FLY.split(), "--area", "field.kml", "--cell-size-m", "-1", cwd=tmp_path)
     assert result.returncode == 2 and "Traceback" not in result.stderr
+    # refused where it is typed, before the area is read (as NaN and inf are)
     assert result.stderr.strip().splitlines() == [
-        "error: field.kml: area 'L-field': cell_size_m must be positive, got -1.0"
+        "error: argument --cell-size-m: must be a number > 0, got -1 (see 'uavfleet fly --help')"
     ]
 
 
