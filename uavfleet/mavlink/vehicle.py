@@ -7,7 +7,9 @@ splits its plugins.
   land, return to launch, speed;
 - ``vehicle.fence`` (:class:`~uavfleet.mavlink.fence.Fence`): the autopilot's geofence, uploaded
   over the mission protocol, read back and enabled;
-- the commands of all three go through ONE retry policy
+- ``vehicle.params`` (:class:`~uavfleet.mavlink.params.Params`): autopilot parameters, read and
+  set;
+- the commands of all four go through ONE retry policy
   (:class:`~uavfleet.mavlink.commands.RetryPolicy`) and come back as typed
   :class:`~uavfleet.mavlink.commands.CommandResult` values.
 
@@ -19,9 +21,9 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Awaitable, Callable, Generator
 from typing import Any
 
+from uavfleet.core.opening import Opening
 from uavfleet.mavlink.action import Action
 from uavfleet.mavlink.codec import Message, dialect
 from uavfleet.mavlink.commands import Commander, RetryPolicy
@@ -30,6 +32,7 @@ from uavfleet.mavlink.errors import MavlinkError
 from uavfleet.mavlink.feed import TelemetryFeed
 from uavfleet.mavlink.fence import Fence
 from uavfleet.mavlink.link import MavlinkLink
+from uavfleet.mavlink.params import Params
 from uavfleet.mavlink.telemetry import GpsFix, Telemetry
 
 log = logging.getLogger(__name__)
@@ -45,28 +48,6 @@ _STREAM_RATES_HZ: dict[str, float] = {
     "EXTENDED_SYS_STATE": 2.0,
     "BATTERY_STATUS": 1.0,
 }
-
-
-class _Connecting:
-    """What :meth:`Vehicle.connect` returns: ``await`` it, or use it as ``async with``."""
-
-    def __init__(self, opener: Callable[[], Awaitable[Vehicle]]) -> None:
-        self._opener = opener
-        self._vehicle: Vehicle | None = None
-
-    def __await__(self) -> Generator[Any, None, Vehicle]:
-        return self._open().__await__()
-
-    async def _open(self) -> Vehicle:
-        self._vehicle = await self._opener()
-        return self._vehicle
-
-    async def __aenter__(self) -> Vehicle:
-        return await self._open()
-
-    async def __aexit__(self, *exc: object) -> None:
-        if self._vehicle is not None:
-            await self._vehicle.close()
 
 
 class Vehicle:
@@ -116,7 +97,8 @@ class Vehicle:
             alt_tolerance_m=alt_tolerance_m,
             resend_target_s=resend_target_s,
         )
-        self.fence = Fence(self.commands)
+        self.params = Params(self.commands)
+        self.fence = Fence(self.commands, self.params)
         self._remove_handler = link.add_handler(self._on_message)
 
     @property
@@ -134,7 +116,7 @@ class Vehicle:
         signing_key: bytes | None = None,
         target_system: int | None = None,
         **options: Any,
-    ) -> _Connecting:
+    ) -> Opening[Vehicle]:
         """Open the link and wrap it: ``v = await Vehicle.connect(...)`` or
         ``async with Vehicle.connect(...) as v``. The default source ids are those of an onboard
         computer (component 191); ``options`` go to :class:`Vehicle` (timeouts, tolerances)."""
@@ -148,7 +130,7 @@ class Vehicle:
             )
             return cls(link, target_system=target_system, **options)
 
-        return _Connecting(opener)
+        return Opening(opener)
 
     async def close(self) -> None:
         """End the telemetry streams and close the link (if this vehicle opened it)."""
