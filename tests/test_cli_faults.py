@@ -88,6 +88,9 @@ REFUSED = [
     (["plan", "export", "--area", AREA, "--out", "p.plan", "--alt-m", "-1"], "--alt-m"),
     (["mesh", "--mission", "m", "--store", "{file}"], "--store: "),
     (["mock-vehicle", "--time-scale", "1e300", "--duration", "1"], "--time-scale: must be"),
+    # the demo said "agent 0 exited at start: --target-resend-s ... got 0.000", and "File exists"
+    (["demo", "--time-scale", "1e300"], "--time-scale: must be a number in (0, 1000]"),
+    (["demo", "--out", "{file}"], "--out: "),
     (["export", "x", "--out", "p", "--evaluation", "{latin1}"], "--evaluation"),
     # an empty key (say --signing-key "$KEY" with KEY unset) flew unsigned without a word
     ([*FLY, "--signing-key", ""], "empty MAVLink signing key"),

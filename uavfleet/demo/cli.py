@@ -15,8 +15,9 @@ import json
 import sys
 from pathlib import Path
 
+from sim.mock_vehicle.config import MAX_TIME_SCALE
 from uavfleet import policies
-from uavfleet.argtypes import positive_float
+from uavfleet.argtypes import float_in, out_folder, positive_float
 from uavfleet.demo import faults as fault_language
 from uavfleet.demo.config import DEFAULT_AREA, DemoConfig
 from uavfleet.demo.errors import DemoError
@@ -32,7 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"area file: origin JSON, GeoJSON, KML or KMZ (default {DEFAULT_AREA.name})",
     )
     parser.add_argument(
-        "--cell-size-m", type=float, help="cell size of a drawn area (GeoJSON, KML; KML: 10 m)"
+        "--cell-size-m",
+        type=positive_float,
+        help="cell size of a drawn area (GeoJSON, KML; KML: 10 m)",
     )
     parser.add_argument(
         "--policy",
@@ -46,9 +49,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--faults", action="append", default=[], help="faults, comma-separated (see below)"
     )
     parser.add_argument(
-        "--time-scale", type=positive_float, default=3.0, help="vehicle s per wall s"
+        # the mock vehicles' own bound; past it an agent's derived timings rounded to 0 s
+        "--time-scale",
+        type=float_in(0.0, MAX_TIME_SCALE, low_open=True),
+        default=3.0,
+        help="vehicle s per wall s",
     )
-    parser.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
+    parser.add_argument("--out", type=out_folder, default=Path("out/demo"), help="output folder")
     parser.add_argument("--mission", default="", help="mission name (default demo-PID)")
     parser.add_argument("--timeout-s", type=positive_float, default=600.0, help="wall-clock bound")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
