@@ -262,3 +262,17 @@ def test_a_short_training_run_says_what_it_has(tmp_path):
     assert "coverage of the running episodes" in done.stdout and "nan" not in done.stdout
     assert "live=" in done.stderr and "none ended yet" in done.stderr  # the progress bar
     assert (tmp_path / "curves.png").stat().st_size > 0
+
+
+def test_a_mission_that_ran_and_failed_exits_1(tmp_path):
+    # Nothing answers on the vehicle's port: the input was fine, the mission ran (it waited for
+    # a vehicle) and failed, so the status is 1, with one line saying why.
+    import socket
+
+    from uavfleet.core.ports import free_port
+
+    port = free_port(socket.SOCK_DGRAM)
+    argv = [*FLY, "--vehicle", f"udpin:127.0.0.1:{port}", "--ready-timeout-s", "1"]
+    done = uavfleet(argv, cwd=tmp_path, timeout=60)
+    assert done.returncode == 1, done.stderr
+    assert "no heartbeat" in one_line_error(done)

@@ -32,6 +32,7 @@ from uavfleet.argtypes import (
 )
 from uavfleet.core import UavfleetError
 from uavfleet.core.atomic import atomic_write_text
+from uavfleet.onboard.errors import AgentError
 from uavfleet.onboard.flightlog import to_json
 
 if TYPE_CHECKING:
@@ -185,7 +186,13 @@ def run(args: argparse.Namespace) -> int:
     options = options_from(args)
     if args.summary:
         _check_writable(args.summary)
-    summary = asyncio.run(_fly_until_stopped(options))
+    try:
+        summary = asyncio.run(_fly_until_stopped(options))
+    except AgentError as exc:
+        # The mission ran and failed (no vehicle answered, a refused arm or take-off, a lost
+        # hop): status 1, where bad input before it is 2.
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     if args.summary:
         atomic_write_text(Path(args.summary), to_json(summary.to_dict()) + "\n")
     print(
