@@ -13,6 +13,10 @@ that matters). How each is checked:
   tests/gcs runs);
 * synopses (``[--timeout 2]``, ``...``, ``SUITE``): every option they name must exist;
 * ``make TARGET``: ``make -n`` (a dry run) must know the target.
+
+The indented (unfenced) command lines of the pages are the records of long runs (the command
+that made a table or a figure: 100-map evaluations, a 45-minute training run). Those are parsed
+by their command's parser, which must accept every option as written.
 """
 
 from __future__ import annotations
@@ -71,6 +75,53 @@ def _lines(path: Path) -> list[str]:
         if re.match(r"^(uavfleet|make)\s", line):
             out.append(line)
     return out
+
+
+def _recorded_lines(path: Path) -> list[str]:
+    """The indented command lines outside the fenced blocks of ``path`` (continuations
+    joined): the records of long runs."""
+    out: list[str] = []
+    fenced, held = False, ""
+    for raw in path.read_text(encoding="utf-8").splitlines():
+        if raw.strip().startswith("```"):
+            fenced = not fenced
+            continue
+        if fenced or not (raw.startswith("    ") or held):
+            held = ""
+            continue
+        line = (held + " " + raw.strip()).strip() if held else raw.strip()
+        held = ""
+        if line.endswith("\\"):
+            held = line[:-1].strip()
+            continue
+        if re.match(r"^uavfleet\s", line):
+            out.append(line)
+    return out
+
+
+def recorded() -> list[tuple[str, str]]:
+    return [
+        (p.relative_to(ROOT).as_posix(), line)
+        for p in [*DOCS, ROOT / "benchmarks" / "README.md"]
+        for line in _recorded_lines(p)
+    ]
+
+
+@pytest.mark.parametrize(("where", "line"), recorded(), ids=lambda v: v[:70])
+def test_recorded_command_parses(where: str, line: str) -> None:
+    words = shlex.split(line, comments=True)
+    assert words[1] in COMMANDS, f"{where}: unknown command in {line!r}"
+    parser, _ = command_parser(words[1])
+    if _is_synopsis(words):
+        known = set(parser._option_string_actions)
+        named = {w.strip("[]").split("=")[0] for w in words if w.strip("[").startswith("--")}
+        assert named <= known, f"{where}: {line!r} names unknown options {named - known}"
+        return
+    parser.parse_args(words[2:])  # exits 2 (SystemExit) on an option it does not take
+
+
+def test_the_records_are_found():
+    assert len(recorded()) > 20
 
 
 def documented() -> list[tuple[str, str]]:
