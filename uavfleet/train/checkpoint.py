@@ -249,6 +249,12 @@ def _class_name(cls: type) -> str:
 
 def _fields(obj: Any) -> dict[str, Any]:
     if hasattr(obj, "__dict__"):
+        # A class that says what its state is (World leaves out its compiled generator list
+        # and the observations it rebuilds) is taken at its word, as pickle would.
+        if "__getstate__" in vars(type(obj)):
+            state = obj.__getstate__()
+            if isinstance(state, dict):
+                return dict(state)
         return dict(vars(obj))
     slots = [s for c in type(obj).__mro__ for s in getattr(c, "__slots__", ())]
     return {s: getattr(obj, s) for s in slots if hasattr(obj, s)}
