@@ -25,10 +25,11 @@ _TRIES = 100
 
 
 @njit(cache=True, nogil=True)
-def _bfs(obst, rows, cols, src, mark, value, queue):  # type: ignore[no-untyped-def]
-    """Label the free cells 4-connected to ``src`` with ``value`` in ``mark`` (-1 = not yet),
-    in BFS order in ``queue``; returns how many."""
-    mark[src] = value
+def _bfs(obst, rows, cols, src, mark, first, step, queue):  # type: ignore[no-untyped-def]
+    """BFS over the free cells 4-connected to ``src`` whose ``mark`` is still -1: ``src`` gets
+    ``first`` and each cell its parent's mark plus ``step`` (0: a component label, 1: BFS
+    steps); the cells go in BFS order in ``queue``. Returns how many."""
+    mark[src] = first
     queue[0] = src
     head, tail = 0, 1
     hw = rows * cols
@@ -46,7 +47,7 @@ def _bfs(obst, rows, cols, src, mark, value, queue):  # type: ignore[no-untyped-
             else:
                 n = cell + 1 if col < cols - 1 else -1
             if 0 <= n < hw and not obst[n] and mark[n] < 0:
-                mark[n] = value
+                mark[n] = mark[cell] + step
                 queue[tail] = n
                 tail += 1
     return tail
@@ -66,7 +67,7 @@ def _keep_largest(obst, rows, cols, label, queue):  # type: ignore[no-untyped-de
     while left > best_size:  # stop once the best outweighs every cell not yet labelled
         while obst[seed] or label[seed] >= 0:
             seed += 1
-        size = _bfs(obst, rows, cols, seed, label, k, queue)
+        size = _bfs(obst, rows, cols, seed, label, k, 0, queue)
         if size > best_size:
             best, best_size = k, size
         left -= size
@@ -113,7 +114,8 @@ def _draw_one(g, rows, cols, min_rows, min_cols, density, n_agents, near_base, g
             picked[i] = free[picks[i]]
     else:  # the UAVs on the free cells nearest the base, ties in random order
         picked[0] = free[g.integers(0, n_free)]
-        _bfs_distance(obst, r, c, picked[0], label, queue)
+        label[: r * c] = -1
+        _bfs(obst, r, c, picked[0], label, 0, 1, queue)
         rand = np.empty(n_free)
         for k in range(n_free):
             rand[k] = g.random()
@@ -128,34 +130,6 @@ def _draw_one(g, rows, cols, min_rows, min_cols, density, n_agents, near_base, g
     for i in range(n_agents + 1):
         starts[i] = (picked[i] // c) * width + picked[i] % c
     return True
-
-
-@njit(cache=True, nogil=True)
-def _bfs_distance(obst, rows, cols, src, dist, queue):  # type: ignore[no-untyped-def]
-    """BFS steps from ``src`` over free cells into ``dist`` (-1 unreachable)."""
-    hw = rows * cols
-    for k in range(hw):
-        dist[k] = -1
-    dist[src] = 0
-    queue[0] = src
-    head, tail = 0, 1
-    while head < tail:
-        cell = queue[head]
-        head += 1
-        col = cell % cols
-        for k in range(4):
-            if k == 0:
-                n = cell - cols
-            elif k == 1:
-                n = cell + cols
-            elif k == 2:
-                n = cell - 1 if col > 0 else -1
-            else:
-                n = cell + 1 if col < cols - 1 else -1
-            if 0 <= n < hw and not obst[n] and dist[n] < 0:
-                dist[n] = dist[cell] + 1
-                queue[tail] = n
-                tail += 1
 
 
 @njit(cache=True, nogil=True)
