@@ -29,6 +29,7 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -57,36 +58,18 @@ BUDGET = {
 _PLACEHOLDER = re.compile(r"^[A-Z][A-Z_]*$|/NAME$")
 
 
-def _lines(path: Path) -> list[str]:
-    """The command lines of the fenced code blocks of ``path`` (continuations joined)."""
+def _lines(path: Path, *, recorded: bool = False) -> list[str]:
+    """The command lines of the fenced code blocks of ``path``, or with ``recorded`` its
+    indented lines outside them (the records of long runs); continuations joined."""
     out: list[str] = []
     fenced, held = False, ""
+    commands = r"^uavfleet\s" if recorded else r"^(uavfleet|make)\s"
     for raw in path.read_text(encoding="utf-8").splitlines():
         if raw.strip().startswith("```"):
             fenced, held = not fenced, ""
             continue
-        if not fenced:
-            continue
-        line = (held + " " + raw.strip()).strip() if held else raw.strip()
-        held = ""
-        if line.endswith("\\"):
-            held = line[:-1].strip()
-            continue
-        if re.match(r"^(uavfleet|make)\s", line):
-            out.append(line)
-    return out
-
-
-def _recorded_lines(path: Path) -> list[str]:
-    """The indented command lines outside the fenced blocks of ``path`` (continuations
-    joined): the records of long runs."""
-    out: list[str] = []
-    fenced, held = False, ""
-    for raw in path.read_text(encoding="utf-8").splitlines():
-        if raw.strip().startswith("```"):
-            fenced = not fenced
-            continue
-        if fenced or not (raw.startswith("    ") or held):
+        wanted = (not fenced and (raw.startswith("    ") or held)) if recorded else fenced
+        if not wanted:
             held = ""
             continue
         line = (held + " " + raw.strip()).strip() if held else raw.strip()
@@ -94,7 +77,7 @@ def _recorded_lines(path: Path) -> list[str]:
         if line.endswith("\\"):
             held = line[:-1].strip()
             continue
-        if re.match(r"^uavfleet\s", line):
+        if re.match(commands, line):
             out.append(line)
     return out
 
@@ -103,7 +86,7 @@ def recorded() -> list[tuple[str, str]]:
     return [
         (p.relative_to(ROOT).as_posix(), line)
         for p in [*DOCS, ROOT / "benchmarks" / "README.md"]
-        for line in _recorded_lines(p)
+        for line in _lines(p, recorded=True)
     ]
 
 
@@ -113,9 +96,7 @@ def test_recorded_command_parses(where: str, line: str) -> None:
     assert words[1] in COMMANDS, f"{where}: unknown command in {line!r}"
     parser, _ = command_parser(words[1])
     if _is_synopsis(words):
-        known = set(parser._option_string_actions)
-        named = {w.strip("[]").split("=")[0] for w in words if w.strip("[").startswith("--")}
-        assert named <= known, f"{where}: {line!r} names unknown options {named - known}"
+        _check_synopsis(parser, words, where, line)
         return
     parser.parse_args(words[2:])  # exits 2 (SystemExit) on an option it does not take
 
@@ -132,6 +113,13 @@ def documented() -> list[tuple[str, str]]:
 
 def _is_synopsis(words: list[str]) -> bool:
     return any("[" in w or w == "..." or _PLACEHOLDER.search(w) for w in words)
+
+
+def _check_synopsis(parser: Any, words: list[str], where: str, line: str) -> None:
+    """Every option a synopsis names must exist."""
+    known = set(parser._option_string_actions)
+    named = {w.strip("[]").split("=")[0] for w in words if w.strip("[").startswith("--")}
+    assert named <= known, f"{where}: {line!r} names unknown options {named - known}"
 
 
 @pytest.fixture(scope="module")
@@ -185,9 +173,7 @@ def test_documented_command_works(
     assert name in COMMANDS, f"{where}: unknown command in {line!r}"
     parser, module = command_parser(name)
     if _is_synopsis(words):
-        known = set(parser._option_string_actions)
-        named = {w.strip("[]").split("=")[0] for w in words if w.strip("[").startswith("--")}
-        assert named <= known, f"{where}: {line!r} names unknown options {named - known}"
+        _check_synopsis(parser, words, where, line)
         return
     cmd = _command(words)
     if cmd in ("fly", "mesh status", "mesh return", "demo", "gcs"):
