@@ -169,18 +169,17 @@ class Trainer:
         for step in range(cfg.num_steps):
             buf.obs[step] = self.next_obs
             buf.masks[step] = self.next_masks
+            obs_f = float_obs(self.next_obs)  # decoded once, for the networks and the teacher
             if teacher is not None:
                 assert buf.labels is not None
-                obs_f = float_obs(self.next_obs).numpy()
-                buf.labels[step] = torch.from_numpy(teacher.labels(obs_f, self.next_masks.numpy()))
+                labels = teacher.labels(obs_f.numpy(), self.next_masks.numpy())
+                buf.labels[step] = torch.from_numpy(labels)
             if buf.states is not None:
                 assert self.next_state is not None
                 buf.states[step] = self.next_state
             with torch.inference_mode():  # no autograd bookkeeping at all (a no_grad'ed forward
                 # still tracks versions); nothing made here is used by a backward pass
-                logits, values = self.nets.logits_and_values(
-                    float_obs(self.next_obs), self.next_state
-                )
+                logits, values = self.nets.logits_and_values(obs_f, self.next_state)
                 logp_all = _log_probs(logits, self.next_masks)
                 b, n = logp_all.shape[:2]
                 action = torch.multinomial(
