@@ -13,6 +13,7 @@ from uavfleet.core import build_observations
 from uavfleet.core.planning import distance_field
 from uavfleet.train.config import ConfigError, from_dict
 from uavfleet.train.fieldnet import ACTION_FEATURES, FieldNet, wavefront
+from uavfleet.train.fields import bfs_fields
 from uavfleet.train.networks import count_parameters, make_actor, make_critic
 
 # WAIT, UP, DOWN, LEFT, RIGHT; per-action numbers are [gain to unexplored, gain to mine, ...].
@@ -40,10 +41,13 @@ def test_wavefront_matches_bfs(shape):
         for k in range(2):
             for r, c in free[rng.choice(len(free), size=k + 1, replace=False)]:
                 sources[b, k, r, c] = True
-    got = wavefront(torch.from_numpy(sources), torch.from_numpy(~obstacles)[:, None]).numpy()
+    free = torch.from_numpy(~obstacles)[:, None]
+    got = wavefront(torch.from_numpy(sources), free).numpy()
     want = distance_field(obstacles[:, None], sources).astype(np.float32)
     want[want < 0] = h * w  # unreachable and obstacles
     np.testing.assert_array_equal(got, want)
+    # training's compiled BFS: the same fields, so training and flight read the same numbers
+    np.testing.assert_array_equal(bfs_fields(torch.from_numpy(sources), free).numpy(), want)
 
 
 def _obs(obstacles, explored, positions):
@@ -160,9 +164,10 @@ def _batch(rng: np.random.Generator, shape: tuple[int, int], rows: int) -> torch
 
 
 def test_a_batch_planned_in_slices_or_ahead_gives_the_same_logits():
-    # Training plans its batch once per update, in slices of PLAN_CHUNK rows; flight plans one
-    # row at a time. The planning is the same function of the observation, bit for bit; the
-    # learned layers round differently only with the batch's size.
+    # Training plans its batch once per update with the compiled BFS; the module (what flight
+    # runs) plans in slices of PLAN_CHUNK rows with the torch wavefront, or one row at a time.
+    # The planning is the same function of the observation, bit for bit; the learned layers
+    # round differently only with the batch's size.
     torch.manual_seed(0)
     net = FieldNet(5).eval()
     x = _batch(np.random.default_rng(3), (17, 23), 3 * 50)  # 150 rows: three slices
@@ -170,8 +175,10 @@ def test_a_batch_planned_in_slices_or_ahead_gives_the_same_logits():
         whole = net(x)
         planned = net.plan_flat(x)
         assert torch.equal(net.forward_planned(planned), whole)
+        crop, numbers = net.inputs(x)
+        assert torch.equal(torch.cat([crop.flatten(1), numbers], dim=1), planned)
         net.plan_chunk = 1000
-        assert torch.equal(net.plan_flat(x), planned)
+        assert torch.equal(torch.cat([t.flatten(1) for t in net.inputs(x)], dim=1), planned)
         rows = torch.cat([net.plan_flat(x[i : i + 1]) for i in range(150)])
         assert torch.equal(rows, planned)
         torch.testing.assert_close(torch.cat([net(x[i : i + 1]) for i in range(150)]), whole)
@@ -192,3 +199,27 @@ def test_the_trainer_reads_planned_rows_as_it_reads_observations():
     assert torch.equal(planned_logits, logits) and torch.equal(planned_values, values)
     conv = MultiAgentNets(from_dict({"env": ["random:12x12:0.1:3"]}), (7, 12, 12), None)
     assert not conv.plannable
+
+
+def test_the_update_reads_the_rows_its_rollout_planned():
+    # A rollout plans each observation once (actor and critic read the same rows) and keeps
+    # the rows for the update: they are the rows planning the stored observations gives.
+    from uavfleet.train.buffer import float_obs
+    from uavfleet.train.config import build_config
+    from uavfleet.train.ppo import Trainer
+
+    cfg = build_config(
+        "fast",
+        None,
+        ['env=["random:12x12:0.1:3"]', "num_envs=4", "num_steps=8", 'arch="field"', "hidden=[32]"]
+        + ["shared_trunk=false", "minibatch_size=48", "env_weights=[1.0]"],
+    )
+    trainer = Trainer(cfg)
+    trainer.reset_env()
+    trainer.collect()
+    buf = trainer.buffer
+    assert buf.planned is not None and buf.planned.shape[-1] == trainer.nets.plan_size
+    with torch.no_grad():
+        again = trainer.nets.plan(float_obs(buf.obs.reshape(-1, *buf.obs.shape[2:])))
+    assert torch.equal(buf.planned.reshape(again.shape), again)
+    assert torch.isfinite(torch.tensor(list(trainer.learn(0.0).values()))).all()

@@ -160,6 +160,25 @@ def test_critic_warmup_leaves_the_inherited_actor_alone(tmp_path):
     )
 
 
+def test_a_critic_of_its_own_starts_from_the_imitated_actor(tmp_path):
+    # An imitation with a shared trunk (actor and value head) fine-tuned with a critic network
+    # of its own: the actor loads as it was, the critic starts from the actor's layers (all but
+    # the output), so its features already read the task.
+    train(from_dict({**IMITATE, "total_steps": 0, "shared_trunk": True}), tmp_path / "bc")
+    source = str(tmp_path / "bc" / IMITATION_CHECKPOINT)
+    trainer = Trainer(from_dict({**TINY, "shared_trunk": False, "init_from": source}))
+    start = load_checkpoint_file(source)["nets"]
+    for name, value in trainer.nets.actors.state_dict().items():
+        torch.testing.assert_close(value, start[f"actors.{name}"])
+    actor = trainer.nets.actors[0].state_dict()
+    critic = trainer.nets.critics[0].state_dict()
+    same = [k for k in critic if critic[k].shape == actor[k].shape]
+    assert len(same) == len(critic) - 2  # all but the output layer's weight and bias
+    assert all(torch.equal(critic[k], actor[k]) for k in same)
+    with pytest.raises(TrainError, match="do not fit"):  # other actors still do not load
+        Trainer(from_dict({**TINY, "shared_trunk": False, "init_from": source, "hidden": [48]}))
+
+
 @pytest.mark.parametrize(
     "changes", [{"mode": "ippo"}, {"mode": "mappo"}, {"mode": "mappo", "share_actor": False}]
 )

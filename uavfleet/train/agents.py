@@ -80,10 +80,28 @@ class MultiAgentNets(nn.Module):
         if cfg.channels_last:
             self.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
 
+    def critics_from_actors(self) -> str:
+        """Start each critic from its actor's weights (all but the output layer), so that a
+        critic added to an imitated actor begins from features that already read the task;
+        returns what was done, for the log. A central critic reads the state: it starts fresh."""
+        if self.central or not self.critics:
+            return "start fresh"
+        for k, critic in enumerate(self.critics):
+            actor = cast(ConvNet, self.actors[k if len(self.actors) > 1 else 0])
+            out = next(name for name, m in actor.named_modules() if m is actor.out_layer())
+            trunk = {n: t for n, t in actor.state_dict().items() if not n.startswith(f"{out}.")}
+            critic.load_state_dict(trunk, strict=False)
+        return "start from the actors' trunks"
+
     def _fmt(self, x: torch.Tensor) -> torch.Tensor:
         if self.channels_last:
             return x.contiguous(memory_format=torch.channels_last)
         return x
+
+    @property
+    def plan_size(self) -> int:
+        """The width of :meth:`plan`'s rows."""
+        return cast(FieldNet, self.actors[0]).plan_size
 
     def plan(self, obs: torch.Tensor) -> torch.Tensor:
         """``obs [..., C, H, W]`` (float) -> the planned rows ``[..., P]`` that the calls below

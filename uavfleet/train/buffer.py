@@ -56,6 +56,7 @@ class RolloutBuffer:
     dones: torch.Tensor  # float32 [T, B, 1] (episode ended after step t)
     states: torch.Tensor | None  # float32 [T, B, C_s, H, W] for a central critic, else None
     labels: torch.Tensor | None = None  # int64 [T, B, N] a teacher's choices (-1: none), or None
+    planned: torch.Tensor | None = None  # float32 [T, B, N, P] field networks' planned rows
 
     @classmethod
     def allocate(
@@ -68,6 +69,7 @@ class RolloutBuffer:
         num_actions: int,
         obs_dtype: torch.dtype = torch.float32,
         labels: bool = False,
+        planned_size: int = 0,
     ) -> RolloutBuffer:
         t, b, n = num_steps, num_envs, num_agents
         return cls(
@@ -80,4 +82,5 @@ class RolloutBuffer:
             dones=torch.zeros((t, b, 1)),
             states=None if state_shape is None else torch.zeros((t, b, *state_shape)),
             labels=torch.full((t, b, n), -1, dtype=torch.int64) if labels else None,
+            planned=torch.zeros((t, b, n, planned_size)) if planned_size else None,
         )

@@ -169,14 +169,32 @@ def load_init(nets: MultiAgentNets, source: str) -> tuple[int, float, str]:
         state = load_checkpoint_file(path)
     except CheckpointError as exc:
         raise TrainError(f"init_from = {source!r}: {exc}") from None
+    theirs = state["nets"]
+    own = nets.state_dict()
+    actors_only = set(theirs) != set(own) and _shapes(_actors(theirs)) == _shapes(_actors(own))
     try:
-        nets.load_state_dict(state["nets"])
+        if actors_only:
+            # The same actors with another value layout (a shared trunk's value head, a
+            # separate critic): the actors load, and each critic starts from its actor.
+            nets.load_state_dict(_actors(theirs), strict=False)
+            copied = nets.critics_from_actors()
+            log.info("init_from %s: actors loaded; critics %s", source, copied)
+        else:
+            nets.load_state_dict(theirs)
     except RuntimeError as exc:
         first = str(exc).splitlines()[1:2] or [str(exc)]
         raise TrainError(
             f"init_from = {source!r}: its networks do not fit this config ({first[0].strip()})"
         ) from None
     return int(state["global_step"]), float(state["wall_time_s"]), str(state.get("command") or "")
+
+
+def _actors(state: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in state.items() if k.startswith("actors.")}
+
+
+def _shapes(state: dict[str, Any]) -> dict[str, tuple[int, ...]]:
+    return {k: tuple(v.shape) for k, v in state.items()}
 
 
 def nets_from_checkpoint(path: str | Path) -> tuple[MultiAgentNets, TrainConfig, dict[str, Any]]:

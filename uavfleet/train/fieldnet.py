@@ -132,11 +132,28 @@ class FieldNet(nn.Module):
     def out_layer(self) -> nn.Module:
         return self.out
 
+    @property
+    @torch.jit.unused
+    def plan_size(self) -> int:
+        """The width of :meth:`plan_flat`'s rows."""
+        k = 2 * self.radius + 1
+        return CROP_CHANNELS * k * k + 5 * ACTION_FEATURES + POOLED_FEATURES
+
     def plan_flat(self, x: torch.Tensor) -> torch.Tensor:
         """:meth:`inputs` as one row per sample, ``[B, 7 * K * K + 5 * 8 + 7]``: what
-        :meth:`features_planned` reads. The planning has no weights, so a training update plans
-        its batch once and every epoch (and every network of the run) reuses it."""
-        crop, numbers = self.inputs(x)
+        :meth:`features_planned` reads. The planning has no weights, so a rollout step plans
+        once for actor and critic, and an update plans its batch once for every epoch.
+
+        Training only (never scripted): the distance fields come from the compiled BFS of
+        :mod:`uavfleet.train.fields`, the same numbers as the exported module's wavefront."""
+        from uavfleet.train.fields import bfs_fields
+
+        with torch.no_grad():
+            x = x.float()
+            free, me, team, unexplored = _masks(x)
+            first = bfs_fields(torch.cat([me, team, unexplored], dim=1), free)
+            mine = unexplored & (first[:, 0:1] < first[:, 1:2])
+            crop, numbers = self._read(x, free, me, unexplored, first, mine, bfs_fields(mine, free))
         return torch.cat([crop.flatten(1), numbers], dim=1)
 
     def features_planned(self, planned: torch.Tensor) -> torch.Tensor:
@@ -162,19 +179,28 @@ class FieldNet(nn.Module):
             return torch.cat([p[0] for p in parts]), torch.cat([p[1] for p in parts])
 
     def _plan(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        b, h, w = x.shape[0], x.shape[2], x.shape[3]
-        hw = float(h * w)
-        free = x[:, 0:1] < 0.5
-        me = x[:, 1:2] > 0.5
-        team = x[:, 2:3] > 0.5
-        unexplored = free & (x[:, 3:4] < 0.5)
+        free, me, team, unexplored = _masks(x)
         # Distances from this agent, from its nearest teammate, to the nearest unexplored cell;
         # then to the nearest unexplored cell of its own Voronoi share ("mine").
         first = wavefront(torch.cat([me, team, unexplored], dim=1), free)
-        from_me, from_team, to_unexplored = first[:, 0:1], first[:, 1:2], first[:, 2:3]
-        mine = unexplored & (from_me < from_team)
-        to_mine = wavefront(mine, free)
+        mine = unexplored & (first[:, 0:1] < first[:, 1:2])
+        return self._read(x, free, me, unexplored, first, mine, wavefront(mine, free))
 
+    def _read(
+        self,
+        x: torch.Tensor,
+        free: torch.Tensor,
+        me: torch.Tensor,
+        unexplored: torch.Tensor,
+        first: torch.Tensor,
+        mine: torch.Tensor,
+        to_mine: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The crop and numbers from the masks and distance fields (``first``: from this agent,
+        from its teammates, to the unexplored cells)."""
+        b, h, w = x.shape[0], x.shape[2], x.shape[3]
+        hw = float(h * w)
+        from_team, to_unexplored = first[:, 1:2], first[:, 2:3]
         # The egocentric crop, padded with obstacles (and unreachable distances); its centre is
         # the agent's cell. The first 7 (CROP_CHANNELS) go to the convs.
         rad = self.radius
@@ -237,6 +263,12 @@ class FieldNet(nn.Module):
             dim=1,
         )
         return crop[:, :7], torch.cat([per_action, pooled], dim=1)
+
+
+def _masks(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Free cells, this agent, its teammates and the unexplored free cells, ``bool [B, 1, H, W]``."""
+    free = x[:, 0:1] < 0.5
+    return free, x[:, 1:2] > 0.5, x[:, 2:3] > 0.5, free & (x[:, 3:4] < 0.5)
 
 
 def _step_gain(dist: torch.Tensor, blocked: torch.Tensor, hw: float) -> torch.Tensor:

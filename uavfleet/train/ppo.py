@@ -136,6 +136,8 @@ class Trainer:
             NUM_ACTIONS,
             obs_dtype=torch.uint8 if dtype == np.uint8 else torch.float32,
             labels=self.teacher is not None,
+            # field networks: the rollout's planned rows, which the update then reuses
+            planned_size=self.nets.plan_size if self.nets.plannable else 0,
         )
 
     # ------------------------------------------------------------------ env plumbing
@@ -179,7 +181,11 @@ class Trainer:
                 buf.states[step] = self.next_state
             with torch.inference_mode():  # no autograd bookkeeping at all (a no_grad'ed forward
                 # still tracks versions); nothing made here is used by a backward pass
-                logits, values = self.nets.logits_and_values(obs_f, self.next_state)
+                planned = self.nets.plannable  # once for actor and critic
+                x = self.nets.plan(obs_f) if planned else obs_f
+                logits, values = self.nets.logits_and_values(x, self.next_state, planned=planned)
+                if buf.planned is not None:
+                    buf.planned[step] = x
                 logp_all = _log_probs(logits, self.next_masks)
                 b, n = logp_all.shape[:2]
                 action = torch.multinomial(
@@ -224,13 +230,11 @@ class Trainer:
 
         # flatten the batch: (T, B) -> S env-steps, agents stay a column axis
         n = cfg.num_agents
-        b_obs = buf.obs.reshape(-1, *buf.obs.shape[2:])
-        # Field networks plan (weightless distance fields) once per update, not per epoch.
-        planned = nets.plannable
-        if planned:
-            b_obs = torch.cat(
-                [nets.plan(float_obs(b_obs[i : i + 256])) for i in range(0, len(b_obs), 256)]
-            )
+        # Field networks read the rows the rollout planned (weightless distance fields), not
+        # the observations: planned once per sample, for the rollout and every epoch.
+        planned = buf.planned is not None
+        b_obs = buf.obs if buf.planned is None else buf.planned
+        b_obs = b_obs.reshape(-1, *b_obs.shape[2:])
         obs_of = (lambda idx: b_obs[idx]) if planned else (lambda idx: float_obs(b_obs[idx]))
         b_states = None if buf.states is None else buf.states.reshape(-1, *buf.states.shape[2:])
         b_masks = buf.masks.reshape(-1, n, NUM_ACTIONS)
