@@ -12,10 +12,11 @@ import torch
 from uavfleet.cli import main
 from uavfleet.onboard.runtime import PolicyRuntime
 from uavfleet.train.checkpoint import load_checkpoint_file
-from uavfleet.train.config import from_dict
+from uavfleet.train.config import ConfigError, from_dict
 from uavfleet.train.metrics import read_metrics
 from uavfleet.train.pipeline import TrainError, run, train
 from uavfleet.train.ppo import Trainer
+from uavfleet.train.teacher import exploring
 
 from .conftest import TINY
 
@@ -214,3 +215,42 @@ def test_cli_reports_bad_options_without_a_traceback(tmp_path, capsys):
     assert "random:3" in capsys.readouterr().err
     assert main(["export", str(tmp_path / "none"), "--out", str(tmp_path / "p")]) == 2
     assert "no checkpoint" in capsys.readouterr().err
+
+
+def test_a_team_reward_pays_every_agent_the_teams_mean(tiny_config):
+    # The same rollout (same seeds, networks and actions) under both rewards: with
+    # team_reward = 1 each agent gets its team's mean reward, at 0.5 half its own plus half that.
+    rewards = {}
+    for share in (0.0, 0.5, 1.0):
+        trainer = Trainer(tiny_config.replace(team_reward=share))
+        trainer.reset_env()
+        trainer.collect()
+        rewards[share] = trainer.buffer.rewards.clone()
+    own, team = rewards[0.0], rewards[0.0].mean(dim=-1, keepdim=True)
+    assert not torch.equal(own, team.expand_as(own))  # agents' own rewards differ somewhere
+    torch.testing.assert_close(rewards[1.0], team.expand_as(own))
+    torch.testing.assert_close(rewards[0.5], 0.5 * own + 0.5 * team)
+    with pytest.raises(ConfigError, match="team_reward"):
+        from_dict({**TINY, "team_reward": 1.5})
+
+
+@pytest.mark.parametrize("exploring_only", [False, True])
+def test_exploring_only_trains_on_the_moves_that_flew(tiny_config, exploring_only):
+    # The simulator flies a returning UAV home, so what the policy said for it changed nothing:
+    # with exploring_only, rewriting those samples' actions leaves the update as it was.
+    cfg = tiny_config.replace(exploring_only=exploring_only, shared_trunk=False, ent_coef=0.0)
+    actors = []
+    for rewrite in (False, True):
+        trainer = Trainer(cfg)
+        trainer.reset_env()
+        trainer.collect()
+        buf = trainer.buffer
+        flown = trainer._acting(buf.obs)
+        returning = ~torch.from_numpy(exploring(buf.obs.numpy()))
+        assert returning.any() and (~returning).any()
+        assert (flown is None) == (not exploring_only)
+        if rewrite:
+            buf.actions[returning] = (buf.actions[returning] + 1) % 5
+        trainer.learn(0.0)
+        actors.append(torch.cat([p.flatten() for p in trainer.nets.actors.parameters()]))
+    assert torch.equal(actors[0], actors[1]) == exploring_only

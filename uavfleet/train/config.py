@@ -72,6 +72,14 @@ class TrainConfig:
     budget) home by the shortest path"""
     rewards: Mapping[str, float] = field(default_factory=dict)
     """overrides of sim.RewardConfig fields, e.g. {new_cell = 1.0}"""
+    exploring_only: bool = False
+    """with auto_return: the policy loss and entropy count only the UAVs still exploring (the
+    simulator flies a returning UAV home, so what the policy said for it changed nothing, and
+    its advantage is noise that would only move the policy)"""
+    team_reward: float = 0.0
+    """share of the team's mean reward in each agent's reward: 0 trains each agent on its own
+    (the paper's), 1 on the team's alone, where a cell a teammate would have covered pays
+    nothing extra and covering the area sooner is all that pays"""
 
     init_from: str = ""
     """checkpoint (or run folder) whose networks this run starts from, e.g. an imitation run's
@@ -319,6 +327,8 @@ def _validate(cfg: TrainConfig) -> None:
         raise bad("shared_trunk", "a central critic reads the global state, not the actor's trunk")
     if cfg.share_experience and cfg.mode != "ippo":
         raise bad("share_experience", "only applies to mode = 'ippo' (shared modes pool anyway)")
+    if not 0.0 <= cfg.team_reward <= 1.0:
+        raise bad("team_reward", "must be in [0, 1]")
     if cfg.critic_warmup_updates < 0:
         raise bad("critic_warmup_updates", "must be >= 0")
     if not 0.0 < cfg.actor_lr_scale <= 1.0:

@@ -35,7 +35,7 @@ from uavfleet.train.checkpoint import load_init
 from uavfleet.train.config import ConfigError, TrainConfig
 from uavfleet.train.metrics import episode_summary
 from uavfleet.train.networks import masked_logits
-from uavfleet.train.teacher import NO_LABEL, Teacher
+from uavfleet.train.teacher import NO_LABEL, Teacher, exploring
 
 __all__ = ["Trainer"]
 
@@ -51,6 +51,21 @@ def _teacher_cross_entropy(logp_all: torch.Tensor, labels: torch.Tensor) -> torc
     target = labels.clamp(min=0).unsqueeze(1).expand(logp_all.shape[:3])
     nll = -logp_all.gather(-1, target.unsqueeze(-1)).squeeze(-1)
     return (nll * labelled).sum() / labelled.sum().clamp(min=1)
+
+
+def _mean_over(x: torch.Tensor, where: torch.Tensor | None) -> torch.Tensor:
+    """The mean of ``x``, or of its entries ``where`` is set (0 when none is)."""
+    if where is None:
+        return x.mean()
+    return (x * where).sum() / where.sum().clamp(min=1)
+
+
+def _team_mixed(rewards: np.ndarray, share: float) -> torch.Tensor:
+    """``rewards [B, N]`` with each agent's replaced by ``share`` of the team's mean."""
+    r = torch.from_numpy(rewards)
+    if share == 0.0:
+        return r
+    return (1.0 - share) * r + share * r.mean(dim=-1, keepdim=True)
 
 
 class Trainer:
@@ -195,7 +210,7 @@ class Trainer:
                 buf.logprobs[step] = logp_all.gather(-1, action.unsqueeze(-1)).squeeze(-1)
                 buf.values[step] = values
             out = self.env.step(action.numpy())
-            buf.rewards[step] = torch.from_numpy(np.asarray(out.rewards, dtype=np.float32))
+            buf.rewards[step] = _team_mixed(np.asarray(out.rewards, np.float32), cfg.team_reward)
             done = np.asarray(out.terminated) | np.asarray(out.truncated)
             buf.dones[step] = torch.from_numpy(done.astype(np.float32)).unsqueeze(-1)
             if teacher is not None:
@@ -240,6 +255,8 @@ class Trainer:
         b_masks = buf.masks.reshape(-1, n, NUM_ACTIONS)
         b_actions = buf.actions.reshape(-1, n)
         b_labels = None if buf.labels is None else buf.labels.reshape(-1, n)
+        b_acting = self._acting(buf.obs)
+        b_acting = None if b_acting is None else b_acting.reshape(-1, 1, n)
         b_advantages = advantages.reshape(-1, 1, n)
         b_returns = returns.reshape(-1, 1, n)
         size = b_obs.shape[0]
@@ -285,17 +302,19 @@ class Trainer:
                     approx_kl = ((ratio - 1) - logratio).mean()
                     clipfracs.append(float(((ratio - 1.0).abs() > cfg.clip_coef).float().mean()))
 
+                # the samples whose action flew (all, unless exploring_only)
+                acting = None if b_acting is None else b_acting[mb_inds]
                 mb_advantages = b_advantages[mb_inds]
                 if cfg.norm_adv:
-                    mb_advantages = (mb_advantages - mb_advantages.mean()) / (
-                        mb_advantages.std() + 1e-8
-                    )
+                    flown = mb_advantages if acting is None else mb_advantages[acting]
+                    mb_advantages = (mb_advantages - flown.mean()) / (flown.std() + 1e-8)
                 mb_advantages = mb_advantages.expand_as(ratio)
+                acting = None if acting is None else acting.expand_as(ratio)
 
                 # clipped surrogate
                 pg_loss1 = -mb_advantages * ratio
                 pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - cfg.clip_coef, 1 + cfg.clip_coef)
-                pg_loss = torch.max(pg_loss1, pg_loss2).mean()
+                pg_loss = _mean_over(torch.max(pg_loss1, pg_loss2), acting)
 
                 # value loss
                 mb_returns = b_returns[mb_inds].expand_as(newvalue)
@@ -309,7 +328,7 @@ class Trainer:
                 else:
                     v_loss = 0.5 * ((newvalue - mb_returns) ** 2).mean()
 
-                entropy_loss = entropy.mean()
+                entropy_loss = _mean_over(entropy, acting)
                 loss = v_loss * cfg.vf_coef
                 if not warmup:
                     loss = loss + pg_loss - ent_coef * entropy_loss
@@ -353,6 +372,13 @@ class Trainer:
                 else {}
             ),
         }
+
+    def _acting(self, obs: torch.Tensor) -> torch.Tensor | None:
+        """``bool [T, B, N]``: the samples the policy loss counts with ``exploring_only`` (the
+        UAVs still exploring); None: every one."""
+        if not (self.cfg.exploring_only and self.cfg.auto_return):
+            return None
+        return torch.from_numpy(exploring(obs.numpy()))
 
     # ------------------------------------------------------------------ the loop
 
