@@ -211,8 +211,16 @@ def test_the_update_reads_the_rows_its_rollout_planned():
     cfg = build_config(
         "fast",
         None,
-        ['env=["random:12x12:0.1:3"]', "num_envs=4", "num_steps=8", 'arch="field"', "hidden=[32]"]
-        + ["shared_trunk=false", "minibatch_size=48", "env_weights=[1.0]"],
+        [
+            'env=["random:12x12:0.1:3"]',
+            "env_weights=[1.0]",
+            "num_envs=4",
+            "num_steps=8",
+            "minibatch_size=48",
+            'arch="field"',
+            "hidden=[32]",
+            "shared_trunk=false",
+        ],
     )
     trainer = Trainer(cfg)
     trainer.reset_env()

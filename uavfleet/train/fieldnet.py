@@ -266,7 +266,7 @@ class FieldNet(nn.Module):
 
 
 def _masks(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Free cells, this agent, its teammates and the unexplored free cells, ``bool [B, 1, H, W]``."""
+    """Free cells, this agent, teammates, unexplored free cells: ``bool [B, 1, H, W]`` each."""
     free = x[:, 0:1] < 0.5
     return free, x[:, 1:2] > 0.5, x[:, 2:3] > 0.5, free & (x[:, 3:4] < 0.5)
 
