@@ -57,7 +57,7 @@ def _mean_over(x: torch.Tensor, where: torch.Tensor | None) -> torch.Tensor:
     """The mean of ``x``, or of its entries ``where`` is set (0 when none is)."""
     if where is None:
         return x.mean()
-    return (x * where).sum() / where.sum().clamp(min=1)
+    return torch.where(where, x, 0.0).sum() / where.sum().clamp(min=1)
 
 
 def _team_mixed(rewards: np.ndarray, share: float) -> torch.Tensor:
@@ -305,8 +305,8 @@ class Trainer:
                 # the samples whose action flew (all, unless exploring_only)
                 acting = None if b_acting is None else b_acting[mb_inds]
                 mb_advantages = b_advantages[mb_inds]
-                if cfg.norm_adv:
-                    flown = mb_advantages if acting is None else mb_advantages[acting]
+                flown = mb_advantages if acting is None else mb_advantages[acting]
+                if cfg.norm_adv and flown.numel() > 1:
                     mb_advantages = (mb_advantages - flown.mean()) / (flown.std() + 1e-8)
                 mb_advantages = mb_advantages.expand_as(ratio)
                 acting = None if acting is None else acting.expand_as(ratio)
