@@ -254,3 +254,25 @@ def test_exploring_only_trains_on_the_moves_that_flew(tiny_config, exploring_onl
         trainer.learn(0.0)
         actors.append(torch.cat([p.flatten() for p in trainer.nets.actors.parameters()]))
     assert torch.equal(actors[0], actors[1]) == exploring_only
+
+
+def test_a_policy_temperature_samples_and_trains_the_sharpened_policy(tmp_path, tiny_config):
+    # Below 1 the rollout samples softmax(logits / T): its stored log-probabilities are those of
+    # the sharpened policy, the card samples at T too, and the exported logits are the network's.
+    from uavfleet.train.buffer import float_obs
+    from uavfleet.train.networks import masked_logits
+
+    trainer = Trainer(tiny_config.replace(policy_temperature=0.25))
+    trainer.reset_env()
+    trainer.collect()
+    buf = trainer.buffer
+    with torch.no_grad():
+        logits = trainer.nets.logits(float_obs(buf.obs.reshape(-1, *buf.obs.shape[2:])))
+    logp = torch.log_softmax(masked_logits(logits / 0.25, buf.masks.reshape(logits.shape)), -1)
+    chosen = logp.gather(-1, buf.actions.reshape(-1, logits.shape[1], 1)).squeeze(-1)
+    torch.testing.assert_close(chosen, buf.logprobs.reshape(chosen.shape))
+    result = run(trainer, tmp_path)
+    card = json.loads((result.policy_dir / "card.json").read_text())
+    assert card["temperature"] == 0.25 and card["config"]["policy_temperature"] == 0.25
+    with pytest.raises(ConfigError, match="policy_temperature"):
+        from_dict({**TINY, "policy_temperature": 0.0})

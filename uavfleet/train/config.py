@@ -72,6 +72,10 @@ class TrainConfig:
     budget) home by the shortest path"""
     rewards: Mapping[str, float] = field(default_factory=dict)
     """overrides of sim.RewardConfig fields, e.g. {new_cell = 1.0}"""
+    policy_temperature: float = 1.0
+    """PPO samples and trains softmax(logits / policy_temperature): below 1 the rollout flies
+    close to the argmax, so PPO improves the policy a card with ``decision = "greedy"`` flies
+    (the exported logits are the network's own)"""
     exploring_only: bool = False
     """with auto_return: the policy loss and entropy count only the UAVs still exploring (the
     simulator flies a returning UAV home, so what the policy said for it changed nothing, and
@@ -327,6 +331,8 @@ def _validate(cfg: TrainConfig) -> None:
         raise bad("shared_trunk", "a central critic reads the global state, not the actor's trunk")
     if cfg.share_experience and cfg.mode != "ippo":
         raise bad("share_experience", "only applies to mode = 'ippo' (shared modes pool anyway)")
+    if not (math.isfinite(cfg.policy_temperature) and 0.05 <= cfg.policy_temperature <= 10.0):
+        raise bad("policy_temperature", "must be in [0.05, 10]")
     if not 0.0 <= cfg.team_reward <= 1.0:
         raise bad("team_reward", "must be in [0, 1]")
     if cfg.critic_warmup_updates < 0:

@@ -145,6 +145,7 @@ def export_policy(
         num_agents=cfg.num_agents,
         parameters=count_parameters(module),
         decision=decision,
+        temperature=cfg.policy_temperature,  # sampling as trained
         limits=(limits or FIELD_LIMITS) if cfg.arch == "field" else None,
     )
     card.write(directory)

@@ -201,7 +201,7 @@ class Trainer:
                 logits, values = self.nets.logits_and_values(x, self.next_state, planned=planned)
                 if buf.planned is not None:
                     buf.planned[step] = x
-                logp_all = _log_probs(logits, self.next_masks)
+                logp_all = _log_probs(logits / cfg.policy_temperature, self.next_masks)
                 b, n = logp_all.shape[:2]
                 action = torch.multinomial(
                     logp_all.exp().reshape(b * n, -1), 1, generator=self.gen
@@ -267,7 +267,7 @@ class Trainer:
                 for lo in range(0, size, 1024):
                     sl = slice(lo, lo + 1024)
                     logits, values = nets.evaluate(obs_of(sl), None, planned=planned)
-                    lp = _log_probs(logits, b_masks[sl].unsqueeze(1))
+                    lp = _log_probs(logits / cfg.policy_temperature, b_masks[sl].unsqueeze(1))
                     acts = b_actions[sl].unsqueeze(1).expand(-1, lp.shape[1], -1)
                     old_lp.append(lp.gather(-1, acts.unsqueeze(-1)).squeeze(-1))
                     old_v.append(values)
@@ -290,7 +290,7 @@ class Trainer:
                 mb_states = None if b_states is None else b_states[mb_inds]
                 logits, newvalue = nets.evaluate(obs_of(mb_inds), mb_states, warmup, planned)
                 mb_masks = b_masks[mb_inds].unsqueeze(1)
-                logp_all = _log_probs(logits, mb_masks)
+                logp_all = _log_probs(logits / cfg.policy_temperature, mb_masks)
                 mb_actions = b_actions[mb_inds].unsqueeze(1).expand(-1, logits.shape[1], -1)
                 newlogprob = logp_all.gather(-1, mb_actions.unsqueeze(-1)).squeeze(-1)
                 entropy = -(logp_all.exp() * logp_all.masked_fill(~mb_masks, 0.0)).sum(-1)
