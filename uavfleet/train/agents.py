@@ -142,10 +142,6 @@ class MultiAgentNets(nn.Module):
             [self._run(a, obs[:, k], planned) for k, a in enumerate(self.actors)], dim=1
         )
 
-    def values(self, obs: torch.Tensor, state: torch.Tensor | None) -> torch.Tensor:
-        """Own-critic values ``[M, N]``."""
-        return self.logits_and_values(obs, state)[1]
-
     def logits_and_values(
         self,
         obs: torch.Tensor,

@@ -50,7 +50,7 @@ def _teacher_cross_entropy(logp_all: torch.Tensor, labels: torch.Tensor) -> torc
     labelled = (labels != NO_LABEL).unsqueeze(1).expand(logp_all.shape[:3])
     target = labels.clamp(min=0).unsqueeze(1).expand(logp_all.shape[:3])
     nll = -logp_all.gather(-1, target.unsqueeze(-1)).squeeze(-1)
-    return (nll * labelled).sum() / labelled.sum().clamp(min=1)
+    return _mean_over(nll, labelled)
 
 
 def _mean_over(x: torch.Tensor, where: torch.Tensor | None) -> torch.Tensor:
@@ -196,9 +196,10 @@ class Trainer:
                 buf.states[step] = self.next_state
             with torch.inference_mode():  # no autograd bookkeeping at all (a no_grad'ed forward
                 # still tracks versions); nothing made here is used by a backward pass
-                planned = self.nets.plannable  # once for actor and critic
-                x = self.nets.plan(obs_f) if planned else obs_f
-                logits, values = self.nets.logits_and_values(x, self.next_state, planned=planned)
+                x = self._network_input(obs_f)
+                logits, values = self.nets.logits_and_values(
+                    x, self.next_state, planned=self.nets.plannable
+                )
                 if buf.planned is not None:
                     buf.planned[step] = x
                 logp_all = _log_probs(logits / cfg.policy_temperature, self.next_masks)
@@ -238,7 +239,8 @@ class Trainer:
             ent_coef = cfg.ent_coef + (cfg.ent_coef_final - cfg.ent_coef) * frac_done
 
         with torch.no_grad():
-            next_value = nets.values(float_obs(self.next_obs), self.next_state)  # type: ignore[arg-type]
+            x = self._network_input(float_obs(self.next_obs))  # type: ignore[arg-type]
+            next_value = nets.logits_and_values(x, self.next_state, planned=nets.plannable)[1]
             advantages, returns = compute_gae(
                 buf.rewards, buf.values, buf.dones, next_value, cfg.gamma, cfg.gae_lambda
             )
@@ -372,6 +374,11 @@ class Trainer:
                 else {}
             ),
         }
+
+    def _network_input(self, obs: torch.Tensor) -> torch.Tensor:
+        """What the networks read: float observations, or for field networks the rows planned
+        from them (once, for actor and critic alike; calls then pass ``planned``)."""
+        return self.nets.plan(obs) if self.nets.plannable else obs
 
     def _acting(self, obs: torch.Tensor) -> torch.Tensor | None:
         """``bool [T, B, N]``: the samples the policy loss counts with ``exploring_only`` (the
