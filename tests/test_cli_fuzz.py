@@ -14,6 +14,7 @@ import shutil
 import signal
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -68,13 +69,20 @@ def _options(command: str) -> list[str]:
     return sorted(set(parser._option_string_actions) - NOT_FUZZED)
 
 
+#: Probes run side by side, each lane in a workspace of its own (a probe writes into its cwd).
+LANES = 3
+
+
 @pytest.fixture(scope="module")
-def workspace(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    where = tmp_path_factory.mktemp("fuzz")
-    for name in ("policies", "examples"):
-        shutil.copytree(ROOT / name, where / name)
-    (where / "a-file").write_text("a file, not a folder\n")
-    return where
+def workspaces(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    lanes = []
+    for _ in range(LANES):
+        where = tmp_path_factory.mktemp("fuzz")
+        for name in ("policies", "examples"):
+            shutil.copytree(ROOT / name, where / name)
+        (where / "a-file").write_text("a file, not a folder\n")
+        lanes.append(where)
+    return lanes
 
 
 def _probe(argv: list[str], cwd: Path) -> tuple[int | None, str]:
@@ -110,22 +118,33 @@ def test_every_command_has_a_base_line() -> None:
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
-def test_generated_arguments_never_crash(command: str, workspace: Path) -> None:
+def test_generated_arguments_never_crash(command: str, workspaces: list[Path]) -> None:
+    examples: list[list[str]] = []
+
     @settings(
         max_examples=10,
         deadline=None,
         derandomize=True,  # the same examples every run: a failure reproduces
+        database=None,
         suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
     )
     @given(extra=_extra(command))
-    def probe(extra: list[str]) -> None:
-        if any("\x00" in x for x in extra):  # no shell can pass a NUL in an argument
-            return
-        argv = [*BASE[command], *extra]
-        status, err = _probe(argv, workspace)
+    def collect(extra: list[str]) -> None:
+        if not any("\x00" in x for x in extra):  # no shell can pass a NUL in an argument
+            examples.append([*BASE[command], *extra])
+
+    collect()
+    assert examples
+
+    # Hypothesis only draws the lines; they run side by side afterwards, since most of a probe is
+    # waiting (for its imports, or for the seconds after which it counts as started).
+    def lane(k: int) -> list[tuple[list[str], int | None, str]]:
+        return [(argv, *_probe(argv, workspaces[k])) for argv in examples[k::LANES]]
+
+    with ThreadPoolExecutor(max_workers=LANES) as pool:
+        results = [r for rs in pool.map(lane, range(LANES)) for r in rs]
+    for argv, status, err in results:
         assert "Traceback" not in err, f"{argv}:\n{err}"
         assert status in (None, 0, 2), f"{argv} exited {status}:\n{err}"
         if status == 2:
             assert len(err.strip().splitlines()) == 1, f"{argv}:\n{err}"
-
-    probe()

@@ -142,7 +142,10 @@ def test_with_train_added_the_demo_flies_from_package_data(venv):
     venv.pip_install(f"{venv.wheel}[train]", "-c", LOCKS / "train.lock")
     out_dir = venv.root / "demo"
     flown = venv.run(
-        venv.bin / "uavfleet", "demo", "--uavs", "2", "--out", out_dir, "--quiet", timeout=900
+        # at 10 vehicle s per wall s, as the e2e fleets fly: the default 3 costs a minute more
+        *(venv.bin / "uavfleet", "demo", "--uavs", "2", "--time-scale", "10"),
+        *("--out", out_dir, "--quiet"),
+        timeout=900,
     )
     assert flown.returncode == 0, flown.stderr[-3000:]
     summary = json.loads((out_dir / "summary.json").read_text())

@@ -55,22 +55,6 @@ async def test_three_vehicles_cover_a_small_area_and_all_return(field_5x6, tmp_p
     assert owners and {o for o in owners if o is not None and o >= 0} == {0, 1, 2}
 
 
-async def test_a_crashed_vehicle_leaves_its_share_to_the_others(field_5x6, tmp_path):
-    summary = await fly_demo(field_5x6, tmp_path / "out", faults=["crash:1@20"])
-    assert summary["crashed"] == [1]
-    assert summary["coverage"] == 1.0
-    assert summary["returned"] == [0, 2]
-    assert summary["vehicles"]["1"]["final_phase"] != "landed"
-    assert summary["cells_per_vehicle"][1] > 0  # it was lost mid-mission, not before take-off
-    # The survivors saw its liveliness token go.
-    for i in (0, 2):
-        log = tmp_path / "out" / "logs" / f"uav_{i}.jsonl"
-        lost = [
-            r for r in read_flight_log(log) if r["event"] == "mesh" and r["what"] == "member-lost"
-        ]
-        assert lost and lost[0]["peer"] == 1  # (landed teammates leave the mesh later)
-
-
 def hidden_block(area_path, out, r0, c0, r1, c1):
     """A GeoJSON file with one polygon over cells r0..r1 x c0..c1 of the area (not in it)."""
     from uavfleet.geo import load_area
@@ -84,12 +68,15 @@ def hidden_block(area_path, out, r0, c0, r1, c1):
 
 
 async def test_hidden_obstacles_and_a_crash_the_survivors_find_share_and_avoid(field_5x6, tmp_path):
+    """A vehicle lost mid-mission leaves its share to the others, who also find the hidden block
+    and share and avoid it."""
     hidden = hidden_block(field_5x6, tmp_path / "hidden.geojson", 1, 1, 2, 2)
     block = {(1, 1), (1, 2), (2, 1), (2, 2)}
     summary = await fly_demo(
         field_5x6, tmp_path / "out", faults=["crash:1@20"], hidden=hidden, timeout_s=120.0
     )
-    assert summary["crashed"] == [1] and summary["cells_per_vehicle"][1] > 0
+    assert summary["crashed"] == [1] and summary["cells_per_vehicle"][1] > 0  # lost mid-mission
+    assert summary["vehicles"]["1"]["final_phase"] != "landed"
     assert summary["free_cells"] == 29 - len(block)  # the truth: declared and hidden
     assert summary["coverage"] == 1.0 and summary["returned"] == [0, 2]
     assert {tuple(c) for c in summary["obstacles_discovered"]} == block
@@ -100,6 +87,9 @@ async def test_hidden_obstacles_and_a_crash_the_survivors_find_share_and_avoid(f
         assert not visited & (block | {(2, 3)}), i  # nobody entered an obstacle
         if i == 1:
             continue
+        # the survivors saw the crashed vehicle's liveliness token go
+        lost = [r for r in records if r["event"] == "mesh" and r["what"] == "member-lost"]
+        assert lost and lost[0]["peer"] == 1  # (landed teammates leave the mesh later)
         (final,) = [r for r in records if r["event"] == "summary"]
         assert final["return_reason"] == "covered" and final["landed_at_base"]
         assert {tuple(c) for c in final["obstacles_known"]} == block

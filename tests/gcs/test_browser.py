@@ -39,7 +39,7 @@ pytestmark = [
 def _demo(out: Path, port: int) -> tuple[subprocess.Popen[str], queue.Queue[str], threading.Thread]:
     proc = subprocess.Popen(
         [sys.executable, "-m", "uavfleet", "demo", "--uavs", "3", "--out", str(out),
-         "--gcs", f"127.0.0.1:{port}", "--timeout-s", "240"],
+         "--gcs", f"127.0.0.1:{port}", "--timeout-s", "240", "--time-scale", "6"],
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     lines: queue.Queue[str] = queue.Queue()
