@@ -20,7 +20,7 @@ VISIT_CAP = int(VISIT_NORM)  # visits at which the visitation channel reads 1
 OBS_MAP, OBS_VISITS = 1, 2
 
 # Indices into the reward weight vector (World builds it from RewardConfig in this order).
-W_NEW, W_FRONTIER, W_REVISIT, W_ILLEGAL, W_LAZY, W_COMPLETION, W_HOME, W_LAMBDA = range(8)
+W_NEW, W_FRONTIER, W_REVISIT, W_ILLEGAL, W_LAZY, W_COMPLETION, W_HOME, W_LAMBDA, W_MAKESPAN = range(9)
 
 
 @njit(cache=True, nogil=True)
@@ -603,6 +603,9 @@ def step(  # type: ignore[no-untyped-def]
                 r[i] += weights[W_LAZY]
             if bonus[i]:
                 r[i] += weights[W_FRONTIER]
+        if makespan[b] < 0:  # this step counts towards the makespan, the covering one included
+            for i in range(n_agents):
+                r[i] += weights[W_MAKESPAN]
         if gt_left[b] == 0 and makespan[b] < 0:
             makespan[b] = t[b]
             for i in range(n_agents):

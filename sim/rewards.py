@@ -40,6 +40,10 @@ class RewardConfig:
     lfusion_lambda: float = 0.05
     """L-fusion penalty ``-lfusion_lambda * L`` with ``L`` the visits of the entered cell before
     the entry (agent's own map); 0 on a new cell."""
+    makespan: float = 0.0
+    """To every agent, on each step until the ground truth is fully covered (the covering step
+    included), so an episode's sum is ``makespan * steps to full coverage``. Not in the paper: a
+    negative weight makes the return's optimum the makespan that the evaluation scores."""
 
     def __post_init__(self) -> None:
         # A NaN or infinite weight trains nothing: every return and gradient becomes NaN.

@@ -263,6 +263,7 @@ class World:
                 w.completion,
                 w.return_home,
                 w.lfusion_lambda,
+                w.makespan,
             ],
             dtype=np.float64,
         )  # in the order of sim.kernels.W_*

@@ -66,6 +66,17 @@ def test_completion_goes_to_every_agent_once(make_scenario):
     assert got == [[0.0, 0.0], [100.0, 100.0], [0.0, 0.0]]
 
 
+def test_makespan_term_is_paid_each_step_until_full_coverage(make_scenario):
+    # 1 x 4, two UAVs at the ends: the second step covers the last cell; after it, nothing.
+    cfg = RewardConfig(makespan=-1.0).only("makespan")
+    env = sim.make_env(make_scenario(["...."], [(0, 0), (0, 3)], (0, 0)), rewards=cfg)
+    env.reset(seed=0)
+    got = [env.step(dict(zip(env.possible_agents, s, strict=True)))[1] for s in ([W, W], [R, L])]
+    got.append(env.step({"uav_0": W, "uav_1": W})[1])
+    assert [list(g.values()) for g in got] == [[-1.0, -1.0], [-1.0, -1.0], [0.0, 0.0]]
+    assert RewardConfig().makespan == 0.0  # off by default: the paper has no such term
+
+
 def test_return_home_bonus_on_reaching_base(make_scenario):
     # 1 x 3: cover by going east twice, then auto-return flies home in two steps.
     got = run(make_scenario, ("return_home",), [[R], [R], [W], [W]], ["..."], [(0, 0)], (0, 0))
