@@ -112,17 +112,19 @@ def test_bad_input_is_one_line_and_exit_2(argv, fragment, files, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # and nothing was written
 
 
-def test_resume_refuses_what_it_would_drop(tmp_path):
+def test_resume_refuses_what_it_would_drop(tmp_path, capsys):
     run = tmp_path / "run"
     run.mkdir()
     (run / "checkpoint.pt").write_bytes(b"an earlier run")
     dropped = [["--set", "gamma=0.5"], ["--env", "random:10x10:0.1:2"], ["--seed", "0"]]
     dropped += [["--preset", "fast"], ["--mode", "ippo"], ["--config", str(run / "c.toml")]]
+    # in this process: the refusal is main's, the same one line as a shell sees (one process,
+    # not six, pays for the training stack's imports)
     for extra in dropped:
-        done = uavfleet(["train", "--out", str(run), "--resume", *extra], timeout=60)
-        assert done.returncode == 2
-        line = one_line_error(done)
-        assert "--resume keeps the config" in line and extra[0] in line
+        assert main(["train", "--out", str(run), "--resume", *extra]) == 2
+        err = capsys.readouterr().err
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+        assert err.startswith("error: --resume keeps the config") and extra[0] in err, err
     assert (run / "checkpoint.pt").read_bytes() == b"an earlier run"
 
 

@@ -8,42 +8,28 @@ import json
 
 import pytest
 
-from tests.e2e.conftest import flight_policy
-from uavfleet.demo.config import DemoConfig
-from uavfleet.demo.faults import parse_faults
+from tests.e2e.conftest import demo_config
 from uavfleet.demo.mission import run_demo
 from uavfleet.onboard.flightlog import read_flight_log
 
 pytestmark = [pytest.mark.e2e, pytest.mark.zenoh, pytest.mark.slow]
-SCALE = 10.0
 
 
 async def fly_demo(area, out, faults=(), uavs=3, timeout_s=90.0, hidden=None, policy=None):
-    cfg = DemoConfig(
-        hidden_obstacles=hidden,
-        uavs=uavs,
-        area=area,
-        policy=policy or flight_policy(),
-        faults=parse_faults(list(faults), uavs),
-        time_scale=SCALE,
-        out=out,
-        timeout_s=timeout_s,
-        progress=False,
-    )
+    cfg = demo_config(area, out, faults, uavs, timeout_s, hidden, policy)
     # run_demo blocks on its children: keep the event loop (and the timeout) free.
     async with asyncio.timeout(timeout_s + 60):
         return await asyncio.to_thread(run_demo, cfg)
 
 
-async def test_three_vehicles_cover_a_small_area_and_all_return(field_5x6, tmp_path):
-    summary = await fly_demo(field_5x6, tmp_path / "out")
+def test_three_vehicles_cover_a_small_area_and_all_return(clean_flight):
+    _, out, summary = clean_flight
     assert summary["agent_failures"] == {}
     assert summary["coverage"] == 1.0
     assert summary["returned"] == [0, 1, 2]
     assert sum(summary["cells_per_vehicle"]) == summary["free_cells"] == 29
     assert all(n > 0 for n in summary["cells_per_vehicle"])
     assert summary["mission_time_s"] > summary["coverage_time_s"] > 0
-    out = tmp_path / "out"
     assert json.loads((out / "summary.json").read_text())["coverage"] == 1.0
     assert (out / "tracks.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     geo = json.loads((out / "tracks.geojson").read_text())

@@ -16,12 +16,12 @@ pytestmark = [pytest.mark.e2e, pytest.mark.zenoh]
 BLOCK = {(1, 1), (1, 2), (2, 1), (2, 2)}
 
 
-async def test_same_scenario_same_policy_covers_fully_in_sim_and_in_flight(field_5x6, tmp_path):
+def test_same_scenario_same_policy_covers_fully_in_sim_and_in_flight(clean_flight):
+    field, _, flown = clean_flight  # flown with flight_policy()
     policy = flight_policy()
-    area = load_area(field_5x6)
+    area = load_area(field)
     scenario = area.to_scenario(num_agents=3)
     in_sim = simulate(scenario, policy)
-    flown = await fly_demo(field_5x6, tmp_path / "out", policy=policy)
     # Same start cells on both sides (the area's own clustering at the base).
     assert flown["starts"] == [list(s) for s in scenario.starts]
     assert in_sim["coverage"] == 1.0 and flown["coverage"] == 1.0
