@@ -20,9 +20,8 @@ VISIT_CAP = int(VISIT_NORM)  # visits at which the visitation channel reads 1
 OBS_MAP, OBS_VISITS = 1, 2
 
 # Indices into the reward weight vector (World builds it from RewardConfig in this order).
-W_NEW, W_FRONTIER, W_REVISIT, W_ILLEGAL, W_LAZY, W_COMPLETION, W_HOME, W_LAMBDA, W_MAKESPAN = range(
-    9
-)
+W_NEW, W_FRONTIER, W_REVISIT, W_ILLEGAL, W_LAZY, W_COMPLETION, W_HOME, W_LAMBDA = range(8)
+W_MAKESPAN = 8
 
 
 @njit(cache=True, nogil=True)
