@@ -57,6 +57,21 @@ def test_a_scan_senses_what_the_simulator_senses_from_the_truth(tmp_path):
     assert len(sensed_obstacles(np.zeros_like(truth), scan, where, (0, 0), area, 1)) == 0
 
 
+def test_a_fix_half_a_metre_off_cannot_put_an_obstacle_where_the_map_knows_better(tmp_path):
+    # The block's east face is two cells west of (2, 5). Read from a fix 0.6 m east of where the
+    # scan was taken, its returns land in the cells in front of the face: (1, 4) and (2, 4).
+    area = load_area(write_area(tmp_path / "field.json", GRID, (3, 0)))
+    scan, _ = scan_at(area, (2, 5), HIDDEN)
+    off = tuple(area.frame.rc_to_latlon(np.array([(2.5, 5.56)]))[0])
+    nothing_known = np.zeros(area.shape, dtype=bool)
+    assert sensed_obstacles(nothing_known, scan, off, (2, 5), area, 1).tolist() == [[1, 4], [2, 4]]
+    # The agent passes as known the cells a return cannot add (declared obstacles and cells
+    # flown through): those two, here.
+    flown = nothing_known.copy()
+    flown[1:3, 4] = True
+    assert len(sensed_obstacles(flown, scan, off, (2, 5), area, 1)) == 0
+
+
 def test_returns_of_a_body_frame_sensor_are_placed_by_the_heading(tmp_path):
     from uavfleet.mavlink.feed import proximity_scan
     from uavfleet.mavlink.link import dialect

@@ -312,8 +312,13 @@ class Agent:
             return
         if t is None or t.proximity is None:
             return
+        fusion = self.mesh.fusion
+        # What a return cannot add: a declared obstacle (the simulator knows those from the
+        # start) or a cell some UAV flew through. A fix half a metre off moves a return across a
+        # cell edge, into the cell in front of the obstacle's face.
+        settled = fusion.obstacles | self.grid.area_obstacles | fusion.explored
         found = sensed_obstacles(
-            self.mesh.fusion.obstacles,
+            settled,
             t.proximity,
             (t.lat_deg, t.lon_deg),
             cell,
