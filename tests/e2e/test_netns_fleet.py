@@ -40,7 +40,7 @@ pytestmark = [
 ]
 SCALE = 20.0
 UAVS = 6
-CUT_WALL_S = 20.0
+CUT_WALL_S = 12.0  # 240 vehicle-s: long enough for the two sides to fly apart
 
 
 @pytest.fixture
