@@ -256,6 +256,36 @@ def test_exploring_only_trains_on_the_moves_that_flew(tiny_config, exploring_onl
     assert torch.equal(actors[0], actors[1]) == exploring_only
 
 
+def test_sampling_uavs_draw_while_their_teammates_fly_the_argmax(tiny_config):
+    # One UAV of each env draws its move each step; the others fly their argmax, and rewriting
+    # those undrawn actions leaves the update as it was: only the drawn moves train the policy.
+    from uavfleet.train.buffer import float_obs
+    from uavfleet.train.networks import masked_logits
+
+    cfg = tiny_config.replace(sampling_uavs=1, shared_trunk=False, ent_coef=0.0)
+    actors = []
+    for rewrite in (False, True):
+        trainer = Trainer(cfg)
+        trainer.reset_env()
+        trainer.collect()
+        buf = trainer.buffer
+        assert buf.drawn is not None and (buf.drawn.sum(-1) == 1).all()
+        with torch.no_grad():
+            logits = trainer.nets.logits(float_obs(buf.obs.reshape(-1, *buf.obs.shape[2:])))
+        greedy = masked_logits(logits, buf.masks.reshape(logits.shape)).argmax(-1)
+        undrawn = ~buf.drawn.reshape(greedy.shape)
+        assert torch.equal(buf.actions.reshape(greedy.shape)[undrawn], greedy[undrawn])
+        if rewrite:
+            buf.actions[~buf.drawn] = (buf.actions[~buf.drawn] + 1) % 5
+        trainer.learn(0.0)
+        actors.append(torch.cat([p.flatten() for p in trainer.nets.actors.parameters()]))
+    assert torch.equal(actors[0], actors[1])
+    assert Trainer(tiny_config).buffer.drawn is None  # by default every UAV draws
+    for bad in (-1, tiny_config.num_agents + 1, True):
+        with pytest.raises(ConfigError, match="sampling_uavs"):
+            from_dict({**TINY, "sampling_uavs": bad})
+
+
 def test_a_policy_temperature_samples_and_trains_the_sharpened_policy(tmp_path, tiny_config):
     # Below 1 the rollout samples softmax(logits / T): its stored log-probabilities are those of
     # the sharpened policy, the card samples at T too, and the exported logits are the network's.

@@ -76,6 +76,11 @@ class TrainConfig:
     """PPO samples and trains softmax(logits / policy_temperature): below 1 the rollout flies
     close to the argmax, so PPO improves the policy a card with ``decision = "greedy"`` flies
     (the exported logits are the network's own)"""
+    sampling_uavs: int = 0
+    """0: every UAV draws its move from the policy. k >= 1: k UAVs of each env, chosen afresh
+    each step, draw theirs and the others fly their argmax; the policy loss and entropy count
+    only the drawn moves. PPO then improves a move against teammates that fly as the card does
+    (``decision = "greedy"``), not against teammates' sampling noise"""
     exploring_only: bool = False
     """with auto_return: the policy loss and entropy count only the UAVs still exploring (the
     simulator flies a returning UAV home, so what the policy said for it changed nothing, and
@@ -219,6 +224,10 @@ class TrainConfig:
         _set(self, "batch_size", per_update * n)
         # 0 updates only for imitation alone (total_steps = 0)
         _set(self, "num_updates", max(min(1, self.total_steps), self.total_steps // per_update))
+        if not 0 <= self.sampling_uavs <= n:
+            raise ConfigError(
+                f"sampling_uavs = {self.sampling_uavs}: must be in 0..{n} (the UAVs per env)"
+            )
         if self.minibatch_size > self.batch_size:
             raise ConfigError(
                 f"minibatch_size = {self.minibatch_size}: larger than the batch "
@@ -333,6 +342,8 @@ def _validate(cfg: TrainConfig) -> None:
         raise bad("share_experience", "only applies to mode = 'ippo' (shared modes pool anyway)")
     if not (math.isfinite(cfg.policy_temperature) and 0.05 <= cfg.policy_temperature <= 10.0):
         raise bad("policy_temperature", "must be in [0.05, 10]")
+    if isinstance(cfg.sampling_uavs, bool) or not isinstance(cfg.sampling_uavs, int):
+        raise bad("sampling_uavs", "must be an integer")
     if not 0.0 <= cfg.team_reward <= 1.0:
         raise bad("team_reward", "must be in [0, 1]")
     if cfg.critic_warmup_updates < 0:

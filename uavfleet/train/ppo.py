@@ -153,6 +153,7 @@ class Trainer:
             labels=self.teacher is not None,
             # field networks: the rollout's planned rows, which the update then reuses
             planned_size=self.nets.plan_size if self.nets.plannable else 0,
+            drawn=self.cfg.sampling_uavs > 0,
         )
 
     # ------------------------------------------------------------------ env plumbing
@@ -207,6 +208,11 @@ class Trainer:
                 action = torch.multinomial(
                     logp_all.exp().reshape(b * n, -1), 1, generator=self.gen
                 ).reshape(b, n)
+                if buf.drawn is not None:  # sampling_uavs draw, their teammates fly the argmax
+                    ranks = torch.rand(b, n, generator=self.gen).argsort(-1).argsort(-1)
+                    drawn = ranks < cfg.sampling_uavs
+                    action = torch.where(drawn, action, logp_all.argmax(-1))
+                    buf.drawn[step] = drawn
                 buf.actions[step] = action
                 buf.logprobs[step] = logp_all.gather(-1, action.unsqueeze(-1)).squeeze(-1)
                 buf.values[step] = values
@@ -258,6 +264,8 @@ class Trainer:
         b_actions = buf.actions.reshape(-1, n)
         b_labels = None if buf.labels is None else buf.labels.reshape(-1, n)
         b_acting = self._acting(buf.obs)
+        if buf.drawn is not None:
+            b_acting = buf.drawn if b_acting is None else b_acting & buf.drawn
         b_acting = None if b_acting is None else b_acting.reshape(-1, 1, n)
         b_advantages = advantages.reshape(-1, 1, n)
         b_returns = returns.reshape(-1, 1, n)
