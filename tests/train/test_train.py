@@ -269,21 +269,56 @@ def test_sampling_uavs_draw_while_their_teammates_fly_the_argmax(tiny_config):
         trainer.reset_env()
         trainer.collect()
         buf = trainer.buffer
-        assert buf.drawn is not None and (buf.drawn.sum(-1) == 1).all()
+        assert buf.counted is not None and (buf.counted.sum(-1) == 1).all()
         with torch.no_grad():
             logits = trainer.nets.logits(float_obs(buf.obs.reshape(-1, *buf.obs.shape[2:])))
         greedy = masked_logits(logits, buf.masks.reshape(logits.shape)).argmax(-1)
-        undrawn = ~buf.drawn.reshape(greedy.shape)
+        undrawn = ~buf.counted.reshape(greedy.shape)
         assert torch.equal(buf.actions.reshape(greedy.shape)[undrawn], greedy[undrawn])
         if rewrite:
-            buf.actions[~buf.drawn] = (buf.actions[~buf.drawn] + 1) % 5
+            buf.actions[~buf.counted] = (buf.actions[~buf.counted] + 1) % 5
         trainer.learn(0.0)
         actors.append(torch.cat([p.flatten() for p in trainer.nets.actors.parameters()]))
     assert torch.equal(actors[0], actors[1])
-    assert Trainer(tiny_config).buffer.drawn is None  # by default every UAV draws
+    assert Trainer(tiny_config).buffer.counted is None  # by default every UAV draws
     for bad in (-1, tiny_config.num_agents + 1, True):
         with pytest.raises(ConfigError, match="sampling_uavs"):
             from_dict({**TINY, "sampling_uavs": bad})
+
+
+def test_claims_fly_the_runtimes_next_cell_claim_and_train_only_moves_flown_as_chosen(
+    tiny_config,
+):
+    # Under claims no two UAVs of an env head for the same cell, and a UAV that gave way to a
+    # teammate's claim is not trained on: rewriting those moves leaves the update as it was.
+    from uavfleet.core.grid import ACTION_DELTAS
+    from uavfleet.train.buffer import float_obs
+
+    cfg = tiny_config.replace(claims=True, shared_trunk=False, ent_coef=0.0)
+    actors = []
+    for rewrite in (False, True):
+        trainer = Trainer(cfg)
+        trainer.reset_env()
+        trainer.collect()
+        buf = trainer.buffer
+        assert buf.counted is not None
+        obs = float_obs(buf.obs)
+        t, b, n = buf.actions.shape
+        here = obs[:, :, :, 1].reshape(t, b, n, -1).argmax(-1)
+        width = obs.shape[-1]
+        delta = torch.as_tensor(ACTION_DELTAS)[buf.actions]
+        target = (here // width + delta[..., 0]) * width + here % width + delta[..., 1]
+        moving = buf.actions != 0
+        for i in range(n):
+            for j in range(i):
+                assert not (moving[..., i] & (target[..., i] == target[..., j])).any()
+        gave_way = ~buf.counted
+        if rewrite:
+            assert gave_way.any(), "no UAV gave way: the map is too roomy for this check"
+            buf.actions[gave_way] = (buf.actions[gave_way] + 1) % 5
+        trainer.learn(0.0)
+        actors.append(torch.cat([p.flatten() for p in trainer.nets.actors.parameters()]))
+    assert torch.equal(actors[0], actors[1])
 
 
 def test_a_policy_temperature_samples_and_trains_the_sharpened_policy(tmp_path, tiny_config):

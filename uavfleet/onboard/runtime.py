@@ -33,7 +33,8 @@ from uavfleet.core.card import (
     read_card,
     sha256_file,
 )
-from uavfleet.core.grid import ACTION_DELTAS, NUM_ACTIONS, ActionMask
+from uavfleet.core.claims import claim_in_order
+from uavfleet.core.grid import NUM_ACTIONS, ActionMask
 from uavfleet.core.observation import OBS_CHANNELS
 from uavfleet.core.scenario import Scenario
 
@@ -225,25 +226,4 @@ class PolicyRuntime:
         if not claims or len(scores) == 1:
             best: npt.NDArray[np.int64] = np.argmax(scores, axis=1).astype(np.int64)
             return best
-        return _claim_in_order(scores, obs)
-
-
-def _claim_in_order(
-    scores: npt.NDArray[np.float64], obs: npt.NDArray[np.float32]
-) -> npt.NDArray[np.int64]:
-    """Row by row, the best-scored legal action whose target cell no earlier row has claimed."""
-    width = obs.shape[-1]
-    here = np.argmax(obs[:, 1].reshape(len(obs), -1), axis=1)
-    claimed: set[tuple[int, int]] = set()
-    out = np.zeros(len(scores), dtype=np.int64)
-    for i in range(len(scores)):
-        r, c = divmod(int(here[i]), width)
-        for action in np.argsort(-scores[i], kind="stable"):
-            if not np.isfinite(scores[i, action]):
-                break
-            target = (r + int(ACTION_DELTAS[action][0]), c + int(ACTION_DELTAS[action][1]))
-            if action == 0 or target not in claimed:
-                out[i] = action
-                claimed.add(target)
-                break
-    return out
+        return claim_in_order(scores, obs)

@@ -57,8 +57,8 @@ class RolloutBuffer:
     states: torch.Tensor | None  # float32 [T, B, C_s, H, W] for a central critic, else None
     labels: torch.Tensor | None = None  # int64 [T, B, N] a teacher's choices (-1: none), or None
     planned: torch.Tensor | None = None  # float32 [T, B, N, P] field networks' planned rows
-    drawn: torch.Tensor | None = None  # bool [T, B, N] moves drawn from the policy (the others
-    # flew their argmax: sampling_uavs), or None: every move was drawn
+    counted: torch.Tensor | None = None  # bool [T, B, N] the moves the policy loss counts: drawn
+    # from the policy (sampling_uavs) and flown as chosen (claims); None: every move
 
     @classmethod
     def allocate(
@@ -72,7 +72,7 @@ class RolloutBuffer:
         obs_dtype: torch.dtype = torch.float32,
         labels: bool = False,
         planned_size: int = 0,
-        drawn: bool = False,
+        counted: bool = False,
     ) -> RolloutBuffer:
         t, b, n = num_steps, num_envs, num_agents
         return cls(
@@ -86,5 +86,5 @@ class RolloutBuffer:
             states=None if state_shape is None else torch.zeros((t, b, *state_shape)),
             labels=torch.full((t, b, n), -1, dtype=torch.int64) if labels else None,
             planned=torch.zeros((t, b, n, planned_size)) if planned_size else None,
-            drawn=torch.zeros((t, b, n), dtype=torch.bool) if drawn else None,
+            counted=torch.zeros((t, b, n), dtype=torch.bool) if counted else None,
         )

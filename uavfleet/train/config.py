@@ -81,6 +81,11 @@ class TrainConfig:
     each step, draw theirs and the others fly their argmax; the policy loss and entropy count
     only the drawn moves. PPO then improves a move against teammates that fly as the card does
     (``decision = "greedy"``), not against teammates' sampling noise"""
+    claims: bool = False
+    """the rollout applies the runtime's next-cell claim (uavfleet.core.claims; the mesh's in
+    flight): UAVs choose in index order and one whose cell an earlier teammate claimed takes
+    its next choice, a move the policy loss then does not count. Off, a same-cell pair is
+    left to the simulator, which refuses one of them"""
     exploring_only: bool = False
     """with auto_return: the policy loss and entropy count only the UAVs still exploring (the
     simulator flies a returning UAV home, so what the policy said for it changed nothing, and

@@ -28,6 +28,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from uavfleet.core.claims import claim_in_order
 from uavfleet.core.grid import NUM_ACTIONS
 from uavfleet.train.agents import MultiAgentNets
 from uavfleet.train.buffer import RolloutBuffer, compute_gae, float_obs
@@ -153,7 +154,7 @@ class Trainer:
             labels=self.teacher is not None,
             # field networks: the rollout's planned rows, which the update then reuses
             planned_size=self.nets.plan_size if self.nets.plannable else 0,
-            drawn=self.cfg.sampling_uavs > 0,
+            counted=self.cfg.sampling_uavs > 0 or self.cfg.claims,
         )
 
     # ------------------------------------------------------------------ env plumbing
@@ -204,15 +205,9 @@ class Trainer:
                 if buf.planned is not None:
                     buf.planned[step] = x
                 logp_all = _log_probs(logits / cfg.policy_temperature, self.next_masks)
-                b, n = logp_all.shape[:2]
-                action = torch.multinomial(
-                    logp_all.exp().reshape(b * n, -1), 1, generator=self.gen
-                ).reshape(b, n)
-                if buf.drawn is not None:  # sampling_uavs draw, their teammates fly the argmax
-                    ranks = torch.rand(b, n, generator=self.gen).argsort(-1).argsort(-1)
-                    drawn = ranks < cfg.sampling_uavs
-                    action = torch.where(drawn, action, logp_all.argmax(-1))
-                    buf.drawn[step] = drawn
+                action, counted = self._choose(logp_all, obs_f)
+                if buf.counted is not None:
+                    buf.counted[step] = counted
                 buf.actions[step] = action
                 buf.logprobs[step] = logp_all.gather(-1, action.unsqueeze(-1)).squeeze(-1)
                 buf.values[step] = values
@@ -264,8 +259,8 @@ class Trainer:
         b_actions = buf.actions.reshape(-1, n)
         b_labels = None if buf.labels is None else buf.labels.reshape(-1, n)
         b_acting = self._acting(buf.obs)
-        if buf.drawn is not None:
-            b_acting = buf.drawn if b_acting is None else b_acting & buf.drawn
+        if buf.counted is not None:
+            b_acting = buf.counted if b_acting is None else b_acting & buf.counted
         b_acting = None if b_acting is None else b_acting.reshape(-1, 1, n)
         b_advantages = advantages.reshape(-1, 1, n)
         b_returns = returns.reshape(-1, 1, n)
@@ -382,6 +377,33 @@ class Trainer:
                 else {}
             ),
         }
+
+    def _choose(
+        self, logp_all: torch.Tensor, obs: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The rollout's moves ``int64 [B, N]`` from the masked log-probabilities, and which of
+        them the policy loss counts: with ``sampling_uavs`` only the drawn ones (the others are
+        the argmax), with ``claims`` only those flown as chosen."""
+        cfg = self.cfg
+        b, n = logp_all.shape[:2]
+        drawn = torch.ones((b, n), dtype=torch.bool)
+        if cfg.sampling_uavs:
+            drawn = torch.rand(b, n, generator=self.gen).argsort(-1).argsort(-1) < cfg.sampling_uavs
+        if not cfg.claims:
+            action = torch.multinomial(logp_all.exp().reshape(b * n, -1), 1, generator=self.gen)
+            action = action.reshape(b, n)
+            if cfg.sampling_uavs:
+                action = torch.where(drawn, action, logp_all.argmax(-1))
+            return action, drawn
+        # Gumbel-max, as the runtime samples: the first choice is a draw from the policy and
+        # the order of the perturbed scores is the claim's fallback order.
+        u = torch.rand(logp_all.shape, generator=self.gen).clamp_(1e-12, 1.0 - 1e-12)
+        scores = torch.where(drawn.unsqueeze(-1), logp_all - (-u.log()).log(), logp_all)
+        scores = scores.masked_fill(~self.next_masks, float("-inf")).double().numpy()
+        obs_np = obs.numpy()
+        claimed = np.stack([claim_in_order(scores[k], obs_np[k]) for k in range(b)])
+        action = torch.from_numpy(claimed)
+        return action, drawn & (action == torch.from_numpy(scores.argmax(-1)))
 
     def _network_input(self, obs: torch.Tensor) -> torch.Tensor:
         """What the networks read: float observations, or for field networks the rows planned
