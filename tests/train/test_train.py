@@ -234,25 +234,39 @@ def test_a_team_reward_pays_every_agent_the_teams_mean(tiny_config):
         from_dict({**TINY, "team_reward": 1.5})
 
 
-@pytest.mark.parametrize("exploring_only", [False, True])
-def test_exploring_only_trains_on_the_moves_that_flew(tiny_config, exploring_only):
-    # The simulator flies a returning UAV home, so what the policy said for it changed nothing:
-    # with exploring_only, rewriting those samples' actions leaves the update as it was.
-    cfg = tiny_config.replace(exploring_only=exploring_only, shared_trunk=False, ent_coef=0.0)
+def _actors_before_and_after_rewriting(cfg, untrained):
+    """The actor's weights after one rollout and update, twice from the same seed: as flown,
+    then with the moves ``untrained(trainer)`` picks (``bool [T, B, N]``; it also checks the
+    rollout) rewritten before the update."""
     actors = []
     for rewrite in (False, True):
         trainer = Trainer(cfg)
         trainer.reset_env()
         trainer.collect()
         buf = trainer.buffer
-        flown = trainer._acting(buf.obs)
-        returning = ~torch.from_numpy(exploring(buf.obs.numpy()))
-        assert returning.any() and (~returning).any()
-        assert (flown is None) == (not exploring_only)
+        picked = untrained(trainer)
         if rewrite:
-            buf.actions[returning] = (buf.actions[returning] + 1) % 5
+            buf.actions[picked] = (buf.actions[picked] + 1) % 5
         trainer.learn(0.0)
         actors.append(torch.cat([p.flatten() for p in trainer.nets.actors.parameters()]))
+    return actors
+
+
+@pytest.mark.parametrize("exploring_only", [False, True])
+def test_exploring_only_trains_on_the_moves_that_flew(tiny_config, exploring_only):
+    # The simulator flies a returning UAV home, so what the policy said for it changed nothing:
+    # with exploring_only, rewriting those samples' actions leaves the update as it was.
+    cfg = tiny_config.replace(exploring_only=exploring_only, shared_trunk=False, ent_coef=0.0)
+
+    def returning(trainer):
+        buf = trainer.buffer
+        flown = trainer._acting(buf.obs)
+        back = ~torch.from_numpy(exploring(buf.obs.numpy()))
+        assert back.any() and (~back).any()
+        assert (flown is None) == (not exploring_only)
+        return back
+
+    actors = _actors_before_and_after_rewriting(cfg, returning)
     assert torch.equal(actors[0], actors[1]) == exploring_only
 
 
@@ -262,23 +276,18 @@ def test_sampling_uavs_draw_while_their_teammates_fly_the_argmax(tiny_config):
     from uavfleet.train.buffer import float_obs
     from uavfleet.train.networks import masked_logits
 
-    cfg = tiny_config.replace(sampling_uavs=1, shared_trunk=False, ent_coef=0.0)
-    actors = []
-    for rewrite in (False, True):
-        trainer = Trainer(cfg)
-        trainer.reset_env()
-        trainer.collect()
+    def undrawn(trainer):
         buf = trainer.buffer
         assert buf.counted is not None and (buf.counted.sum(-1) == 1).all()
         with torch.no_grad():
             logits = trainer.nets.logits(float_obs(buf.obs.reshape(-1, *buf.obs.shape[2:])))
         greedy = masked_logits(logits, buf.masks.reshape(logits.shape)).argmax(-1)
-        undrawn = ~buf.counted.reshape(greedy.shape)
-        assert torch.equal(buf.actions.reshape(greedy.shape)[undrawn], greedy[undrawn])
-        if rewrite:
-            buf.actions[~buf.counted] = (buf.actions[~buf.counted] + 1) % 5
-        trainer.learn(0.0)
-        actors.append(torch.cat([p.flatten() for p in trainer.nets.actors.parameters()]))
+        argmax_flown = ~buf.counted.reshape(greedy.shape)
+        assert torch.equal(buf.actions.reshape(greedy.shape)[argmax_flown], greedy[argmax_flown])
+        return ~buf.counted
+
+    cfg = tiny_config.replace(sampling_uavs=1, shared_trunk=False, ent_coef=0.0)
+    actors = _actors_before_and_after_rewriting(cfg, undrawn)
     assert torch.equal(actors[0], actors[1])
     assert Trainer(tiny_config).buffer.counted is None  # by default every UAV draws
     for bad in (-1, tiny_config.num_agents + 1, True):
@@ -294,12 +303,7 @@ def test_claims_fly_the_runtimes_next_cell_claim_and_train_only_moves_flown_as_c
     from uavfleet.core.grid import ACTION_DELTAS
     from uavfleet.train.buffer import float_obs
 
-    cfg = tiny_config.replace(claims=True, shared_trunk=False, ent_coef=0.0)
-    actors = []
-    for rewrite in (False, True):
-        trainer = Trainer(cfg)
-        trainer.reset_env()
-        trainer.collect()
+    def gave_way(trainer):
         buf = trainer.buffer
         assert buf.counted is not None
         obs = float_obs(buf.obs)
@@ -312,12 +316,11 @@ def test_claims_fly_the_runtimes_next_cell_claim_and_train_only_moves_flown_as_c
         for i in range(n):
             for j in range(i):
                 assert not (moving[..., i] & (target[..., i] == target[..., j])).any()
-        gave_way = ~buf.counted
-        if rewrite:
-            assert gave_way.any(), "no UAV gave way: the map is too roomy for this check"
-            buf.actions[gave_way] = (buf.actions[gave_way] + 1) % 5
-        trainer.learn(0.0)
-        actors.append(torch.cat([p.flatten() for p in trainer.nets.actors.parameters()]))
+        assert (~buf.counted).any(), "no UAV gave way: the map is too roomy for this check"
+        return ~buf.counted
+
+    cfg = tiny_config.replace(claims=True, shared_trunk=False, ent_coef=0.0)
+    actors = _actors_before_and_after_rewriting(cfg, gave_way)
     assert torch.equal(actors[0], actors[1])
 
 
