@@ -9,6 +9,7 @@ pairs) and for large grids (random pairs). Speed: best of 5, one thread.
 
 from __future__ import annotations
 
+import argparse
 import itertools
 import time
 
@@ -86,4 +87,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    # No options: the parser gives --help, and refuses a mistyped option rather than running.
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     main()

@@ -173,7 +173,7 @@ def main() -> None:
     parser.add_argument("--preset", default="fast")
     parser.add_argument("--set", action="append", default=[])
     parser.add_argument("--updates", type=int, default=4)
-    parser.add_argument("--minutes", type=float, default=0.0, help="train this long for 95 %")
+    parser.add_argument("--minutes", type=float, default=0.0, help="train this long for 95 %%")
     parser.add_argument("--metrics", help="read time to 95 %% from this metrics.csv")
     parser.add_argument("--out", help="keep the --minutes run's folder here")
     parser.add_argument("--imitation", action="store_true", help="time DAgger rounds instead")
