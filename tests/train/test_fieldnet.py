@@ -98,6 +98,25 @@ def test_own_share_leaves_the_teammates_region_to_them():
     assert mate[LEFT, 1] == 1  # the teammate's share is west
 
 
+def test_the_crop_is_the_area_round_the_uav_and_obstacle_beyond_its_edge():
+    net = FieldNet(5)  # an 11x11 window: 5 cells each side
+    rng = np.random.default_rng(3)
+    obstacles = rng.random((7, 9)) < 0.2
+    obstacles[1, 2] = False
+    explored = rng.random((7, 9)) < 0.5
+    obs = _obs(obstacles, explored, [(1, 2)])
+    crop, _ = net.inputs(torch.from_numpy(obs))
+    crop = crop[0].numpy()  # [7, 11, 11]; centre (5, 5) is the UAV's cell (1, 2)
+    # Window rows 4..10 and columns 3..11 are the area's rows 0..6 and columns 0..8.
+    inside = np.zeros((11, 11), dtype=bool)
+    inside[4:11, 3:11] = True
+    np.testing.assert_array_equal(crop[0][4:11, 3:11], obstacles[:, :8])
+    np.testing.assert_array_equal(crop[2][4:11, 3:11], explored[:, :8])
+    # Off the area: an obstacle, nothing explored, nothing to fly to.
+    assert (crop[0][~inside] == 1).all() and (crop[2][~inside] == 0).all()
+    assert (crop[4][~inside] == 0).all() and (crop[5][~inside] == 0).all()
+
+
 @pytest.mark.parametrize("shape", [(12, 12), (20, 20), (33, 47), (64, 64)])
 def test_scripted_matches_eager_on_any_grid_and_fleet(shape):
     rng = np.random.default_rng(1)

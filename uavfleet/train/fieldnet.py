@@ -18,7 +18,6 @@ annotations`` here: TorchScript reads the buffers' class annotations as real typ
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 #: Per-action numbers (x 5 actions) and pooled numbers (see :meth:`FieldNet.inputs`).
@@ -218,16 +217,21 @@ class FieldNet(nn.Module):
             ],
             dim=1,
         )
+        # The window's cells, read straight from the unpadded planes (padding a batch of
+        # planes was a third of a training rollout's planning): a cell off the area reads the
+        # plane's fill value instead.
         fill = self.fill.clone()
         fill[0, 7:] = hw
-        maps = F.pad(maps - fill, [rad, rad, rad, rad]) + fill
-        # One gather: the window's flat cells in the padded planes, offset by the agent's cell.
-        wp, k = w + 2 * rad, 2 * rad + 1
+        k = 2 * rad + 1
         flat = me.flatten(1).float().argmax(1)
-        corner = (flat // w) * wp + flat % w
-        window = (self.span[:, None] * wp + self.span[None, :]).flatten()
-        index = (corner[:, None] + window[None, :])[:, None, :].expand(-1, maps.shape[1], -1)
-        crop = maps.flatten(2).gather(2, index)
+        rows = (flat // w)[:, None] + self.span - rad
+        cols = (flat % w)[:, None] + self.span - rad
+        inside = ((rows >= 0) & (rows < h))[:, :, None] & ((cols >= 0) & (cols < w))[:, None, :]
+        cell = rows.clamp(0, h - 1)[:, :, None] * w + cols.clamp(0, w - 1)[:, None, :]
+        index = cell.flatten(1)[:, None, :].expand(-1, maps.shape[1], -1)
+        crop = torch.where(
+            inside.flatten(1)[:, None, :], maps.flatten(2).gather(2, index), fill[:, :, 0]
+        )
         # The candidate cells of WAIT, UP, DOWN, LEFT, RIGHT, read from the crop: [B, 9, 5].
         cand = crop.index_select(2, self.cand)
         crop = crop.view(b, maps.shape[1], k, k)
