@@ -1,6 +1,7 @@
 """``uavfleet eval`` end to end on a tiny suite, through the real simulator."""
 
 import json
+import math
 import shutil
 import sys
 
@@ -112,6 +113,7 @@ def test_learned_policy_with_and_without_fallback(suite_file, tmp_path, waiting_
         (["--lose-uavs", "-1"], "lose_uavs must be a whole number >= 0"),
         (["--lose-uavs", "2"], "at least one of the 2 UAVs"),
         (["--sweep", "--robustness"], "two studies"),
+        (["--baselines", "greedy", "--against", "partition"], "--against partition: not a method"),
     ],
 )
 def test_bad_options_exit_2_with_a_message(suite_file, tmp_path, capsys, extra, message):
@@ -221,3 +223,19 @@ def test_a_spec_1_policy_is_refused_on_hidden_terrain(suite_file, tmp_path, caps
     assert main([*argv, "--out", str(tmp_path / "a")]) == 0  # declared maps: served
     assert main([*argv, "--out", str(tmp_path / "b"), "--hidden-obstacles", "0.5"]) == 2
     assert "with hidden obstacles it needs version 2" in capsys.readouterr().err
+
+
+def test_against_adds_the_paired_ratio_of_each_method(suite_file, tmp_path):
+    out = tmp_path / "out"
+    argv = ["eval", "--suite", str(suite_file), "--baselines", "greedy,random", "--out", str(out)]
+    assert main([*argv, "--against", "greedy", "--no-progress"]) == 0
+    table = (out / "table.md").read_text()
+    assert "## Paired against greedy" in table
+    line = next(row for row in table.splitlines() if row.startswith("| random | comm"))
+    ratio = float(line.split("|")[4])
+    # The figure is the geometric mean of the maps' own ratios (a failure at its step budget).
+    rows = _rows(out)
+    span = {(r["method"], r["scenario_index"]): r["makespan"] or r["steps"] for r in rows}
+    logs = [math.log(span[("random", i)] / span[("greedy", i)]) for m, i in span if m == "greedy"]
+    assert ratio == pytest.approx(math.exp(sum(logs) / len(logs)), abs=5e-4)
+    assert not any(row.startswith("| greedy | comm") for row in table.splitlines())

@@ -128,6 +128,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
+        "--against",
+        metavar="METHOD",
+        default=None,
+        help="also compare every method map by map with METHOD (a baseline's name or a policy "
+        "folder's name in this run): the geometric mean of the per-map makespan ratio, with a "
+        "bootstrap 90 %% interval",
+    )
+    parser.add_argument(
         "--record",
         action="store_true",
         help="also write the figures into the evaluated policy's card (evaluation.runs; "
@@ -250,6 +258,7 @@ def record_in_card(
 
 
 def run(args: argparse.Namespace) -> int:
+    from uavfleet.evaluate.paired import paired, paired_md
     from uavfleet.evaluate.plots import bar_charts, coverage_maps, sweep_plots
     from uavfleet.evaluate.table import render_table_md, summarize
 
@@ -257,6 +266,9 @@ def run(args: argparse.Namespace) -> int:
     methods = _methods(args)
     if args.record and len(args.policy) != 1:
         raise EvalError("--record writes into one policy's card: give exactly one --policy")
+    names = [m.name for m in methods]
+    if args.against is not None and args.against not in names:
+        raise EvalError(f"--against {args.against}: not a method of this run ({', '.join(names)})")
     base = _options(args, SUITE_CONDITIONS.get(suite, {}))
     conditions = [base]
     if args.sweep and args.robustness:
@@ -313,6 +325,8 @@ def run(args: argparse.Namespace) -> int:
     if robust:
         table += "\n" + robustness_md(summaries, robust)
         robustness_plots(summaries, robust, out, suite)
+    if args.against is not None:
+        table += "\n" + paired_md(paired(rows, args.against), summaries)
     atomic_write_text(out / "table.md", table)
     first = [s for s in summaries if conditions_of(s) == conditions_of(conditions[0])]
     bar_charts(first, out, suite)
