@@ -228,9 +228,9 @@ def test_a_spec_1_policy_is_refused_on_hidden_terrain(suite_file, tmp_path, caps
 def test_against_adds_the_paired_ratio_of_each_method(suite_file, tmp_path):
     out = tmp_path / "out"
     argv = ["eval", "--suite", str(suite_file), "--baselines", "greedy,random", "--out", str(out)]
-    assert main([*argv, "--against", "greedy", "--no-progress"]) == 0
+    assert main([*argv, "--against", "greedy", "--against", "random", "--no-progress"]) == 0
     table = (out / "table.md").read_text()
-    assert "## Paired against greedy" in table
+    assert "## Paired against greedy" in table and "## Paired against random" in table
     line = next(row for row in table.splitlines() if row.startswith("| random | comm"))
     ratio = float(line.split("|")[4])
     # The figure is the geometric mean of the maps' own ratios (a failure at its step budget).
@@ -238,4 +238,8 @@ def test_against_adds_the_paired_ratio_of_each_method(suite_file, tmp_path):
     span = {(r["method"], r["scenario_index"]): r["makespan"] or r["steps"] for r in rows}
     logs = [math.log(span[("random", i)] / span[("greedy", i)]) for m, i in span if m == "greedy"]
     assert ratio == pytest.approx(math.exp(sum(logs) / len(logs)), abs=5e-4)
-    assert not any(row.startswith("| greedy | comm") for row in table.splitlines())
+    # Against itself a method has no row; against random, greedy's ratio is the inverse.
+    against_greedy, against_random = table.split("## Paired against random")
+    assert not any(row.startswith("| greedy | comm") for row in against_greedy.splitlines())
+    back = next(row for row in against_random.splitlines() if row.startswith("| greedy | comm"))
+    assert float(back.split("|")[4]) == pytest.approx(1 / ratio, abs=1e-3)

@@ -25,3 +25,23 @@ def test_run_policy_on_smaller_maps_pads_them(tmp_path, tiny_config):
     )
     assert summary["maps"] == 4
     assert 0.0 < summary["coverage_mean"] <= 1.0
+
+
+def test_write_suite_saves_the_validation_maps_for_eval(tmp_path):
+    import subprocess
+    import sys
+
+    from tests.cli_run import ROOT, cli_env
+    from uavfleet.core.scenario import load_suite
+
+    path = tmp_path / "val.json"
+    argv = [sys.executable, "-m", "uavfleet.train.validate", "--write-suite", str(path)]
+    done = subprocess.run([*argv, "--maps", "4"], cwd=ROOT, env=cli_env(), capture_output=True)
+    assert done.returncode == 0, done.stderr
+    saved = load_suite(path)
+    assert [s.name for s in saved] == [f"val-{i:03d}" for i in range(4)]
+    for got, want in zip(saved, validation_scenarios(4), strict=True):
+        assert np.array_equal(got.obstacles, want.obstacles) and got.starts == want.starts
+    # With neither a policy nor a suite to write, one line says what to give.
+    done = subprocess.run(argv[:3], cwd=ROOT, env=cli_env(), capture_output=True, text=True)
+    assert done.returncode == 2 and "give a POLICY_DIR" in done.stderr

@@ -130,10 +130,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--against",
         metavar="METHOD",
-        default=None,
+        action="append",
+        default=[],
         help="also compare every method map by map with METHOD (a baseline's name or a policy "
         "folder's name in this run): the geometric mean of the per-map makespan ratio, with a "
-        "bootstrap 90 %% interval",
+        "bootstrap 90 %% interval; repeatable",
     )
     parser.add_argument(
         "--record",
@@ -267,8 +268,9 @@ def run(args: argparse.Namespace) -> int:
     if args.record and len(args.policy) != 1:
         raise EvalError("--record writes into one policy's card: give exactly one --policy")
     names = [m.name for m in methods]
-    if args.against is not None and args.against not in names:
-        raise EvalError(f"--against {args.against}: not a method of this run ({', '.join(names)})")
+    for reference in args.against:
+        if reference not in names:
+            raise EvalError(f"--against {reference}: not a method of this run ({', '.join(names)})")
     base = _options(args, SUITE_CONDITIONS.get(suite, {}))
     conditions = [base]
     if args.sweep and args.robustness:
@@ -325,8 +327,8 @@ def run(args: argparse.Namespace) -> int:
     if robust:
         table += "\n" + robustness_md(summaries, robust)
         robustness_plots(summaries, robust, out, suite)
-    if args.against is not None:
-        table += "\n" + paired_md(paired(rows, args.against), summaries)
+    for reference in args.against:
+        table += "\n" + paired_md(paired(rows, reference), summaries)
     atomic_write_text(out / "table.md", table)
     first = [s for s in summaries if conditions_of(s) == conditions_of(conditions[0])]
     bar_charts(first, out, suite)

@@ -2,6 +2,10 @@
 suite's): used to choose a card's ``decision`` and ``temperature`` without tuning on the suite.
 
     python -m uavfleet.train.validate POLICY_DIR [--maps 30] [--seed 40000]
+    python -m uavfleet.train.validate --write-suite runs/val-20x20.json --maps 100
+
+The second form writes the maps as a suite file, for ``uavfleet eval --suite FILE`` (the
+fine-tuning comparisons of docs/training.md fly these 100 maps).
 
 The benchmark proper is ``uavfleet eval`` (uavfleet.evaluate); this only runs the exported file
 on ``sim.make_vector_env(list_of_scenarios)`` with the runtime's own ``act``.
@@ -16,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from uavfleet.core.scenario import Scenario, generate_scenario
+from uavfleet.argtypes import non_negative_int, positive_int
+from uavfleet.core.scenario import Scenario, generate_scenario, save_suite
 
 
 def validation_scenarios(
@@ -60,13 +65,22 @@ def main() -> None:
     from uavfleet.onboard.runtime import PolicyRuntime
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("policy", type=Path)
-    parser.add_argument("--maps", type=int, default=30)
-    parser.add_argument("--seed", type=int, default=40_000)
+    parser.add_argument("policy", type=Path, nargs="?")
+    parser.add_argument("--maps", type=positive_int, default=30)
+    parser.add_argument("--seed", type=non_negative_int, default=40_000)
     parser.add_argument("--temperatures", default="1.0,0.5,0.3")
+    parser.add_argument(
+        "--write-suite", type=Path, metavar="FILE", help="write the maps as a suite file and stop"
+    )
     args = parser.parse_args()
-    runtime = PolicyRuntime.load(args.policy)
     scenarios = validation_scenarios(args.maps, args.seed)
+    if args.write_suite is not None:
+        save_suite(args.write_suite, scenarios)
+        print(f"wrote {len(scenarios)} maps to {args.write_suite}")
+        return
+    if args.policy is None:
+        parser.error("give a POLICY_DIR (or --write-suite FILE)")
+    runtime = PolicyRuntime.load(args.policy)
     choices = [("greedy", 1.0)] + [
         ("sample", float(t)) for t in args.temperatures.split(",") if t.strip()
     ]
