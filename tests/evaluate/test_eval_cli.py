@@ -231,6 +231,7 @@ def test_against_adds_the_paired_ratio_of_each_method(suite_file, tmp_path):
     assert main([*argv, "--against", "greedy", "--against", "random", "--no-progress"]) == 0
     table = (out / "table.md").read_text()
     assert "## Paired against greedy" in table and "## Paired against random" in table
+    assert (out / "paired_greedy.png").stat().st_size > 0 and (out / "paired_random.png").exists()
     line = next(row for row in table.splitlines() if row.startswith("| random | comm"))
     ratio = float(line.split("|")[4])
     # The figure is the geometric mean of the maps' own ratios (a failure at its step budget).

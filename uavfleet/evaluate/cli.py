@@ -260,7 +260,7 @@ def record_in_card(
 
 def run(args: argparse.Namespace) -> int:
     from uavfleet.evaluate.paired import paired, paired_md
-    from uavfleet.evaluate.plots import bar_charts, coverage_maps, sweep_plots
+    from uavfleet.evaluate.plots import bar_charts, coverage_maps, paired_plot, sweep_plots
     from uavfleet.evaluate.table import render_table_md, summarize
 
     suite, scenarios = resolve_suite(args.suite, args.maps)
@@ -328,7 +328,9 @@ def run(args: argparse.Namespace) -> int:
         table += "\n" + robustness_md(summaries, robust)
         robustness_plots(summaries, robust, out, suite)
     for reference in args.against:
-        table += "\n" + paired_md(paired(rows, reference), summaries)
+        against = paired(rows, reference)
+        table += "\n" + paired_md(against, summaries)
+        paired_plot(against, out, suite)
     atomic_write_text(out / "table.md", table)
     first = [s for s in summaries if conditions_of(s) == conditions_of(conditions[0])]
     bar_charts(first, out, suite)

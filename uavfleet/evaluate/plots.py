@@ -5,13 +5,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from uavfleet.core import Scenario
 from uavfleet.evaluate.table import Summary
+
+if TYPE_CHECKING:
+    from uavfleet.evaluate.paired import Paired
 
 #: metric file stem -> (label, getter, scale)
 BAR_METRICS: dict[str, tuple[str, str, float]] = {
@@ -150,3 +153,27 @@ def sweep_plots(summaries: Sequence[Summary], out_dir: Path, title: str) -> list
             )
         )
     return paths
+
+
+def paired_plot(results: Sequence[Paired], out_dir: Path, title: str) -> Path | None:
+    """``paired_<reference>.png``: each method's per-map makespan ratio to the reference with
+    its 90 % interval, in the run's method order (so a series of checkpoints reads as a curve),
+    against the line of parity. With several sets of conditions, the first set's are drawn."""
+    if not results:
+        return None
+    first = [p for p in results if p.conditions == results[0].conditions]
+    ratios = np.array([p.ratio for p in first])
+    errors = np.array([[p.ratio - p.low for p in first], [p.high - p.ratio for p in first]])
+    fig = _figure(max(4.5, 0.9 * len(first) + 2.0), 3.6)
+    ax = fig.add_subplot()
+    ax.errorbar(range(len(first)), ratios, yerr=errors, fmt="o-", capsize=4, color="#4c72b0")
+    ax.axhline(1.0, color="0.4", linestyle="--", linewidth=1)
+    ax.set_xticks(range(len(first)), [p.method for p in first], rotation=20, ha="right", fontsize=8)
+    reference = first[0].reference
+    ax.set_ylabel(f"makespan / {reference}'s, per map (geo-mean)", fontsize=8)
+    ax.set_title(f"{title}: paired against {reference} (90 % interval)", fontsize=9)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out_dir / f"paired_{reference}.png"
+    fig.savefig(path)
+    return path
