@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from uavfleet.evaluate.robustness import conditions_of
 from uavfleet.evaluate.table import Summary, conditions, conditions_text
 
 #: Bootstrap resamples, and the interval's tails (5 % each side).
@@ -85,13 +86,7 @@ def paired_md(results: Sequence[Paired], summaries: Sequence[Summary]) -> str:
     conditions)."""
     if not results:
         return ""
-    names = {
-        (
-            s.comm, s.comm_loss, s.comm_delay, s.obs_noise, s.hidden_share, s.sense_radius,
-            s.lose_uavs,
-        ): conditions_text(s)
-        for s in summaries
-    }  # fmt: skip
+    names = {conditions_of(s): conditions_text(s) for s in summaries}
     reference = results[0].reference
     out = [
         f"## Paired against {reference}",
