@@ -34,7 +34,7 @@ def test_write_suite_saves_the_validation_maps_for_eval(tmp_path):
     from tests.cli_run import ROOT, cli_env
     from uavfleet.core.scenario import load_suite
 
-    path = tmp_path / "val.json"
+    path = tmp_path / "runs" / "val.json"  # a folder that does not exist yet
     argv = [sys.executable, "-m", "uavfleet.train.validate", "--write-suite", str(path)]
     done = subprocess.run([*argv, "--maps", "4"], cwd=ROOT, env=cli_env(), capture_output=True)
     assert done.returncode == 0, done.stderr
@@ -42,6 +42,15 @@ def test_write_suite_saves_the_validation_maps_for_eval(tmp_path):
     assert [s.name for s in saved] == [f"val-{i:03d}" for i in range(4)]
     for got, want in zip(saved, validation_scenarios(4), strict=True):
         assert np.array_equal(got.obstacles, want.obstacles) and got.starts == want.starts
+    # A file already there is left as it was, with one line that says so.
+    before = path.read_bytes()
+    done = subprocess.run(
+        [*argv, "--maps", "2"], cwd=ROOT, env=cli_env(), capture_output=True, text=True
+    )
+    assert (
+        done.returncode == 2 and "already exists" in done.stderr and "Traceback" not in done.stderr
+    )
+    assert path.read_bytes() == before
     # With neither a policy nor a suite to write, one line says what to give.
     done = subprocess.run(argv[:3], cwd=ROOT, env=cli_env(), capture_output=True, text=True)
     assert done.returncode == 2 and "give a POLICY_DIR" in done.stderr

@@ -75,6 +75,11 @@ def main() -> None:
     args = parser.parse_args()
     scenarios = validation_scenarios(args.maps, args.seed)
     if args.write_suite is not None:
+        if args.write_suite.exists():
+            parser.error(
+                f"--write-suite {args.write_suite}: already exists; remove it or give another FILE"
+            )
+        args.write_suite.parent.mkdir(parents=True, exist_ok=True)
         save_suite(args.write_suite, scenarios)
         print(f"wrote {len(scenarios)} maps to {args.write_suite}")
         return
