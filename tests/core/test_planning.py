@@ -31,6 +31,31 @@ def test_batched_distance_field_equals_single():
     np.testing.assert_array_equal(batch[1], distance_from(MAZE, (3, 6)))
 
 
+def test_a_search_until_targets_stops_at_their_wave_and_agrees_below_it():
+    rng = np.random.default_rng(7)
+    stopped_early = 0
+    for _ in range(300):
+        h, w = (int(v) for v in rng.integers(2, 25, 2))
+        obstacles = rng.random((h, w)) < 0.3
+        free = np.argwhere(~obstacles)
+        if not len(free):
+            continue
+        start = tuple(int(v) for v in free[rng.integers(len(free))])
+        targets = (rng.random((h, w)) < 0.1) & ~obstacles
+        full = distance_from(obstacles, start)
+        cut = distance_from(obstacles, start, until=targets)
+        reached = targets & (full >= 0)
+        nearest = int(full[reached].min()) if reached.any() else full.max()
+        # Every cell up to the nearest target's distance keeps it; nothing farther is searched.
+        np.testing.assert_array_equal(cut[full <= nearest], full[full <= nearest])
+        assert (cut[full > nearest] == -1).all()
+        stopped_early += int((full > nearest).any())
+    assert stopped_early > 100
+    assert (
+        distance_from(MAZE, (0, 0), until=np.zeros_like(MAZE)) == distance_from(MAZE, (0, 0))
+    ).all()
+
+
 def test_shortest_path_and_downhill_steps():
     path = shortest_path(MAZE, (0, 0), (0, 6))
     assert path is not None and path[0] == (0, 0) and path[-1] == (0, 6)

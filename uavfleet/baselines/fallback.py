@@ -62,8 +62,10 @@ class FrontierFallback:
             self.active = True
         if not self.active:
             return int(policy_action), False
-        dist = distance_from(view.obstacles, view.position)
-        target = pick_target(dist, view.unexplored)
+        unexplored = view.unexplored
+        # The search stops at the nearest unexplored cells' wave: all the target needs.
+        dist = distance_from(view.obstacles, view.position, until=unexplored)
+        target = pick_target(dist, unexplored)
         if target is None:
             return int(policy_action), False  # nothing left to explore: nothing to fall back to
         if last is not None and last[0] == view.position:

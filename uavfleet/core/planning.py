@@ -80,11 +80,14 @@ def distance_field(
 
 
 def _distance_field_single(
-    free: npt.NDArray[np.bool_], sources: npt.NDArray[np.bool_]
+    free: npt.NDArray[np.bool_],
+    sources: npt.NDArray[np.bool_],
+    until: npt.NDArray[np.bool_] | None = None,
 ) -> npt.NDArray[np.int32]:
     """:func:`distance_field` of one ``[H, W]`` map as a plain queue BFS over flat cells: one map
     costs a few Python operations per cell, where the wavefront costs a dozen numpy calls per
-    wave (about 3x slower at 20x20)."""
+    wave (about 3x slower at 20x20). With ``until``, the search ends with the first wave that
+    reaches one of those cells (see :func:`distance_from`)."""
     rows, cols = free.shape
     size = rows * cols
     open_ = free.ravel().tolist()
@@ -92,9 +95,10 @@ def _distance_field_single(
     wave = np.flatnonzero(sources).tolist()
     for cell in wave:
         dist[cell] = 0
+    goal = None if until is None else until.ravel().tolist()
     step = 0
     last_row = size - cols
-    while wave:
+    while wave and not (goal and any(goal[cell] for cell in wave)):
         step += 1
         grown: list[int] = []
         for cell in wave:  # unrolled over the four neighbours: this loop is the whole cost
@@ -123,11 +127,23 @@ def _distance_field_single(
     return np.array(dist, dtype=np.int32).reshape(rows, cols)
 
 
-def distance_from(obstacles: npt.NDArray[np.bool_], cell: tuple[int, int]) -> npt.NDArray[np.int32]:
-    """Distance field from one cell of a single map ``[H, W]``."""
+def distance_from(
+    obstacles: npt.NDArray[np.bool_],
+    cell: tuple[int, int],
+    until: npt.NDArray[np.bool_] | None = None,
+) -> npt.NDArray[np.int32]:
+    """Distance field from one cell of a single map ``[H, W]``.
+
+    ``until`` (``bool [H, W]``) stops the search after the first whole wave that reaches one of
+    those cells: every cell up to that distance holds its distance, farther ones read ``-1``.
+    That is all the nearest target, its ties and the way to it need, for a fraction of the
+    cost when the target is near."""
     sources = np.zeros(obstacles.shape, dtype=bool)
     sources[cell] = True
-    return distance_field(obstacles, sources)
+    if until is None:
+        return distance_field(obstacles, sources)
+    free = ~obstacles
+    return _distance_field_single(free, sources & free, until)
 
 
 def nearest_cell(dist: npt.NDArray[np.int32], targets: npt.NDArray[np.bool_]) -> Cell | None:

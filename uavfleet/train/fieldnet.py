@@ -43,37 +43,49 @@ def wavefront(sources: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
     channel ``sources bool [B, K, H, W]`` through ``free bool [B, 1, H, W]``; cells it cannot
     reach (and obstacles) hold ``H * W`` (more than any path).
 
-    The wavefront's fixed point, reached in a few rounds rather than one step per cell of
-    distance: each round sweeps every row west to east and back, then every column, with a
-    running minimum (``cummin``) of ``d[k] - k`` that cannot cross an obstacle, because every
-    run of free cells and every obstacle cell sits in its own segment, offset by ``pen`` so that
-    an earlier segment never wins. A round carries a distance along any straight run, so the
-    rounds needed are the turns of the longest shortest path, not its length."""
+    The wavefront's fixed point, reached in a few half-rounds rather than one step per cell of
+    distance: a half-round sweeps every row west to east and back with a running minimum
+    (``cummin``) of ``d[k] - k`` that cannot cross an obstacle, because every run of free cells
+    and every obstacle cell sits in its own segment, offset by ``pen`` so that an earlier segment
+    never wins. Two sweeps give each row's exact 1-D distance transform, so a half-round is
+    idempotent. The state is then transposed, and the next half-round sweeps the columns as rows
+    (``cummin`` along the last axis costs half what it costs along the rows' axis, more than the
+    copy). A half-round that changes nothing after the other axis's means a fixed point of both.
+    A half-round carries a distance along any straight run, so the half-rounds needed are the
+    turns of the longest shortest path, not its length."""
     h, w = sources.shape[-2], sources.shape[-1]
     big = float(h * w)
     obst = (~free).float()
+    obst_t = obst.transpose(2, 3).contiguous()
     pen = float(h * w + max(h, w) + 1)
-    # Offsets (segment * pen + index) along rows and along columns; float32 is exact here
-    # (below 2**24 up to about 200x200 cells).
+    # Offsets (segment * pen + index) along rows, and along columns in the transposed layout;
+    # float32 is exact here (below 2**24 up to about 200x200 cells).
     off_r = (2 * obst.cumsum(3) - obst) * pen + torch.arange(w, dtype=torch.float32)
-    off_c = (2 * obst.cumsum(2) - obst) * pen + torch.arange(h, dtype=torch.float32)[:, None]
+    off_c = (2 * obst_t.cumsum(3) - obst_t) * pen + torch.arange(h, dtype=torch.float32)
+    off2_r, off2_c = 2 * off_r, 2 * off_c
     d = torch.where(sources & free, 0.0, big)
-    for _ in range(h * w):
-        e = torch.minimum(d, torch.cummin(d - off_r, 3)[0] + off_r)
-        e = torch.minimum(e, torch.cummin((e + off_r).flip(3), 3)[0].flip(3) - off_r)
-        e = torch.minimum(e, torch.cummin(e - off_c, 2)[0] + off_c)
-        e = torch.minimum(e, torch.cummin((e + off_c).flip(2), 2)[0].flip(2) - off_c)
-        if torch.equal(e, d):
+    rows = True
+    for step in range(2 * h * w):
+        off, off2 = (off_r, off2_r) if rows else (off_c, off2_c)
+        # West to east, then back: the running minimum includes each cell's own value, so it
+        # never needs a minimum with the state.
+        e = torch.cummin(d - off, 3)[0] + off2
+        e = torch.cummin(e.flip(3), 3)[0].flip(3) - off
+        if step > 0 and torch.equal(e, d):
             break
-        d = e
-    return d
+        d = e.transpose(2, 3).contiguous()
+        rows = not rows
+    return d if rows else d.transpose(2, 3).contiguous()
 
 
 class FieldNet(nn.Module):
     """``[B, 7, H, W] -> [B, out]`` for any H, W; see the module docstring."""
 
     fill: Tensor
-    span: Tensor
+    far: Tensor
+    offsets: Tensor
+    grid_planes: Tensor
+    read_planes: Tensor
     cand: Tensor
 
     def __init__(
@@ -93,10 +105,19 @@ class FieldNet(nn.Module):
         # Constants of the crop (not weights: kept out of the state dict): the padding value of
         # each planned plane (obstacle 1, distances unreachable at run time, else 0), the
         # window's rows and columns, and the flat crop cells of WAIT, UP, DOWN, LEFT, RIGHT.
-        fill = torch.zeros(1, CROP_CHANNELS + 2, 1, 1)
+        # The fill is ``fill + far * H * W``; ``offsets`` are the window's rows (and columns)
+        # relative to the agent's; ``grid_planes`` the observation's channels the crop copies
+        # (obstacle, teammates, explored, visitation); ``read_planes`` the crop planes each move
+        # reads as it is (teammate distance, visitation, explored, teammates, unexplored, mine).
+        fill = torch.zeros(1, CROP_CHANNELS + 2, 1)
         fill[0, 0] = 1.0
+        far = torch.zeros(1, CROP_CHANNELS + 2, 1)
+        far[0, 7:] = 1.0
         self.register_buffer("fill", fill, persistent=False)
-        self.register_buffer("span", torch.arange(crop), persistent=False)
+        self.register_buffer("far", far, persistent=False)
+        self.register_buffer("offsets", torch.arange(crop) - rad, persistent=False)
+        self.register_buffer("grid_planes", torch.tensor([0, 2, 3, 5]), persistent=False)
+        self.register_buffer("read_planes", torch.tensor([6, 3, 2, 4, 5]), persistent=False)
         centre = rad * crop + rad
         moves = [centre, centre - crop, centre + crop, centre - 1, centre + 1]
         self.register_buffer("cand", torch.tensor(moves), persistent=False)
@@ -152,7 +173,7 @@ class FieldNet(nn.Module):
             free, me, team, unexplored = _masks(x)
             first = bfs_fields(torch.cat([me, team, unexplored], dim=1), free)
             mine = unexplored & (first[:, 0:1] < first[:, 1:2])
-            crop, numbers = self._read(x, free, me, unexplored, first, mine, bfs_fields(mine, free))
+            crop, numbers = self._read(x, free, unexplored, first, mine, bfs_fields(mine, free))
         return torch.cat([crop.flatten(1), numbers], dim=1)
 
     def features_planned(self, planned: torch.Tensor) -> torch.Tensor:
@@ -183,102 +204,81 @@ class FieldNet(nn.Module):
         # then to the nearest unexplored cell of its own Voronoi share ("mine").
         first = wavefront(torch.cat([me, team, unexplored], dim=1), free)
         mine = unexplored & (first[:, 0:1] < first[:, 1:2])
-        return self._read(x, free, me, unexplored, first, mine, wavefront(mine, free))
+        return self._read(x, free, unexplored, first, mine, wavefront(mine, free))
 
     def _read(
         self,
         x: torch.Tensor,
         free: torch.Tensor,
-        me: torch.Tensor,
         unexplored: torch.Tensor,
         first: torch.Tensor,
         mine: torch.Tensor,
         to_mine: torch.Tensor,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The crop and numbers from the masks and distance fields (``first``: from this agent,
-        from its teammates, to the unexplored cells)."""
+        from its teammates, to the unexplored cells). Written as few, whole-batch tensor calls:
+        at one row (a decision in flight) each call's fixed cost is most of its time."""
         b, h, w = x.shape[0], x.shape[2], x.shape[3]
         hw = float(h * w)
-        from_team, to_unexplored = first[:, 1:2], first[:, 2:3]
-        # The egocentric crop, padded with obstacles (and unreachable distances); its centre is
-        # the agent's cell. The first 7 (CROP_CHANNELS) go to the convs.
-        rad = self.radius
+        # The planes of the egocentric crop; the first 7 (CROP_CHANNELS) go to the convs, the
+        # last two are distances only read at the moves' cells.
         maps = torch.cat(
             [
-                x[:, 0:1],
-                x[:, 2:3],
-                x[:, 3:4],
-                x[:, 5:6],
+                x.index_select(1, self.grid_planes),
                 unexplored.float(),
                 mine.float(),
-                torch.clamp(from_team, max=8.0) / 8.0,
-                to_unexplored,
+                torch.clamp(first[:, 1:2], max=8.0) / 8.0,
+                first[:, 2:3],
                 to_mine,
             ],
             dim=1,
         )
         # The window's cells, read straight from the unpadded planes (padding a batch of
         # planes was a third of a training rollout's planning): a cell off the area reads the
-        # plane's fill value instead.
-        fill = self.fill.clone()
-        fill[0, 7:] = hw
-        k = 2 * rad + 1
-        flat = me.flatten(1).float().argmax(1)
-        rows = (flat // w)[:, None] + self.span - rad
-        cols = (flat % w)[:, None] + self.span - rad
-        inside = ((rows >= 0) & (rows < h))[:, :, None] & ((cols >= 0) & (cols < w))[:, None, :]
-        cell = rows.clamp(0, h - 1)[:, :, None] * w + cols.clamp(0, w - 1)[:, None, :]
-        index = cell.flatten(1)[:, None, :].expand(-1, maps.shape[1], -1)
+        # plane's fill value (obstacle, unreachable distances, else 0) instead.
+        k = 2 * self.radius + 1
+        planes = maps.shape[1]
+        flat = x[:, 1].flatten(1).argmax(1)
+        rows = (flat // w)[:, None] + self.offsets
+        cols = (flat % w)[:, None] + self.offsets
+        rows_in, cols_in = rows.clamp(0, h - 1), cols.clamp(0, w - 1)
+        inside = (rows_in == rows)[:, :, None] & (cols_in == cols)[:, None, :]
+        index = ((rows_in * w)[:, :, None] + cols_in[:, None, :]).view(b, 1, k * k)
         crop = torch.where(
-            inside.flatten(1)[:, None, :], maps.flatten(2).gather(2, index), fill[:, :, 0]
+            inside.view(b, 1, k * k),
+            maps.flatten(2).gather(2, index.expand(-1, planes, -1)),
+            self.fill + self.far * hw,
         )
         # The candidate cells of WAIT, UP, DOWN, LEFT, RIGHT, read from the crop: [B, 9, 5].
         cand = crop.index_select(2, self.cand)
-        crop = crop.view(b, maps.shape[1], k, k)
-        blocked = cand[:, 0] > 0.5
-        per_action = torch.stack(
-            [
-                _step_gain(cand[:, 7], blocked, hw),
-                _step_gain(cand[:, 8], blocked, hw),
-                blocked.float(),
-                cand[:, 6],
-                cand[:, 3],
-                cand[:, 2],
-                cand[:, 4],
-                cand[:, 5],
-            ],
-            dim=2,
-        ).flatten(1)
+        blocked = cand[:, 0:1] > 0.5
+        # How much closer each move brings the nearest unexplored cell and the nearest of mine,
+        # in [-1, 1]; 0 where there is none or the move is blocked.
+        dist = cand[:, 7:9]
+        here = dist[:, :, 0:1]
+        ok = (dist < hw) & (here < hw) & ~blocked
+        gains = torch.where(ok, torch.clamp(here - dist, -1.0, 1.0), 0.0)
+        per_action = torch.cat([gains, blocked.float(), cand.index_select(1, self.read_planes)], 1)
 
-        cells = free.flatten(1).sum(1).clamp(min=1).float()
-        n_unexp = unexplored.flatten(1).sum(1).float()
-        n_mine = mine.flatten(1).sum(1).float()
+        counts = torch.cat([free, unexplored, mine], dim=1).flatten(2).sum(2).float()
+        cells, n_unexp, n_mine = counts[:, 0].clamp(min=1.0), counts[:, 1], counts[:, 2]
         scale = float(h + w)
-        pooled = torch.stack(
+        pooled = torch.cat(
             [
-                n_unexp / cells,
-                n_mine / n_unexp.clamp(min=1.0),
-                (n_mine == 0).float(),
-                torch.clamp(cand[:, 7, 0], max=scale) / scale,
-                torch.clamp(cand[:, 8, 0], max=scale) / scale,
-                torch.clamp(x[:, 2].flatten(1).sum(1), max=8.0) / 8.0,
-                x[:, 6].flatten(1).amax(1),
+                torch.stack(
+                    [n_unexp / cells, n_mine / n_unexp.clamp(min=1.0), (n_mine == 0).float()], 1
+                ),
+                torch.clamp(here[:, :, 0], max=scale) / scale,
+                torch.clamp(maps[:, 1].flatten(1).sum(1, keepdim=True), max=8.0) / 8.0,
+                x[:, 6].flatten(1).amax(1, keepdim=True),
             ],
             dim=1,
         )
-        return crop[:, :7], torch.cat([per_action, pooled], dim=1)
+        numbers = torch.cat([per_action.transpose(1, 2).flatten(1), pooled], dim=1)
+        return crop.view(b, planes, k, k)[:, : planes - 2], numbers
 
 
 def _masks(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Free cells, this agent, teammates, unexplored free cells: ``bool [B, 1, H, W]`` each."""
     free = x[:, 0:1] < 0.5
     return free, x[:, 1:2] > 0.5, x[:, 2:3] > 0.5, free & (x[:, 3:4] < 0.5)
-
-
-def _step_gain(dist: torch.Tensor, blocked: torch.Tensor, hw: float) -> torch.Tensor:
-    """``dist [B, 5]``, a distance field read at the candidate cells (WAIT's first) -> how much
-    closer each move brings its target, in [-1, 1]; 0 where there is none or the move is
-    blocked."""
-    here = dist[:, 0:1]
-    ok = (dist < hw) & (here < hw) & ~blocked
-    return torch.where(ok, torch.clamp(here - dist, -1.0, 1.0), 0.0)
