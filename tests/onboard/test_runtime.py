@@ -101,6 +101,18 @@ def test_later_agents_give_way_to_claimed_cells(policy_dir):
     assert rt.act(obs[1:], masks[1:], greedy=True).tolist() == [1]  # one row: no claims
 
 
+def test_a_uav_that_only_waits_claims_no_cell(policy_dir):
+    # Agent 0 is lost (or done) at (1, 1): it can only wait, and its teammates no longer see it,
+    # so agent 1's mask lets it go UP into (1, 1). Its wait must not hold the cell for good.
+    rt = PolicyRuntime.load(policy_dir, num_threads=None)
+    obs = np.zeros((2, 7, *GRID), dtype=np.float32)
+    obs[0, 1, 1, 1] = 1.0
+    obs[1, 1, 2, 1] = 1.0
+    masks = np.ones((2, 5), dtype=bool)
+    masks[0, 1:] = False
+    assert rt.act(obs, masks, greedy=True).tolist() == [0, 1]
+
+
 def test_card_decision_sets_the_default(copy_dir):
     _edit_card(copy_dir, decision="greedy")
     rt = PolicyRuntime.load(copy_dir, num_threads=None)
