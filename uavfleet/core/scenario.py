@@ -24,6 +24,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from uavfleet.core.atomic import atomic_write_text
 from uavfleet.core.errors import UavfleetError
 from uavfleet.core.grid import Cell
 from uavfleet.core.planning import distance_from
@@ -341,7 +342,8 @@ def load_suite(path: str | Path) -> list[Scenario]:
 
 
 def save_suite(path: str | Path, scenarios: Iterable[Scenario]) -> None:
-    Path(path).write_text(json.dumps({"scenarios": [s.to_dict() for s in scenarios]}, indent=1))
+    """Write a suite file atomically (a crash leaves the old file or the new one)."""
+    atomic_write_text(path, json.dumps({"scenarios": [s.to_dict() for s in scenarios]}, indent=1))
 
 
 # --------------------------------------------------------------------------- generation

@@ -399,11 +399,12 @@ class Trainer:
         # the order of the perturbed scores is the claim's fallback order.
         u = torch.rand(logp_all.shape, generator=self.gen).clamp_(1e-12, 1.0 - 1e-12)
         scores = torch.where(drawn.unsqueeze(-1), logp_all - (-u.log()).log(), logp_all)
-        scores = scores.masked_fill(~self.next_masks, float("-inf")).double().numpy()
+        assert self.next_masks is not None
+        legal = scores.masked_fill(~self.next_masks, float("-inf")).double().numpy()
         obs_np = obs.numpy()
-        claimed = np.stack([claim_in_order(scores[k], obs_np[k]) for k in range(b)])
+        claimed = np.stack([claim_in_order(legal[k], obs_np[k]) for k in range(b)])
         action = torch.from_numpy(claimed)
-        return action, drawn & (action == torch.from_numpy(scores.argmax(-1)))
+        return action, drawn & (action == torch.from_numpy(legal.argmax(-1)))
 
     def _network_input(self, obs: torch.Tensor) -> torch.Tensor:
         """What the networks read: float observations, or for field networks the rows planned
