@@ -131,6 +131,12 @@ class Decider:
         """The policy's observation ``float32 [7, H, W]``: row 0 of the positions is this vehicle,
         then the teammates it knows (lost ones are simply absent)."""
         self._refresh(fusion)
+        return self._observe(own, teammates, phase)
+
+    def _observe(
+        self, own: tuple[int, int], teammates: Iterable[tuple[int, int]], phase: Phase
+    ) -> npt.NDArray[np.float32]:
+        """:meth:`observation` of the map as last read."""
         padded = FusionMap(self._explored, self._visits, self._sensed)
         positions = np.array([own, *teammates], dtype=np.int64).reshape(-1, 2)
         return observe(self.grid.obstacles, padded, positions, 0, phase, self.grid.base)
@@ -165,7 +171,7 @@ class Decider:
         if phase != Phase.EXPLORING:
             home = int(self._toward_base(own, mask))
             return Decision(home, move(own, home), -1, False, False, tuple(mask.tolist()))
-        obs = self.observation(fusion, own, mates, phase)
+        obs = self._observe(own, mates, phase)  # the map was read above
         wanted = int(self.policy.act(obs[None], mask[None])[0])
         illegal = not (0 <= wanted < len(mask) and mask[wanted])
         action: int = int(Action.WAIT) if illegal else wanted
