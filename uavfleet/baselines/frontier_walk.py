@@ -58,7 +58,7 @@ class FrontierWalk:
         if fresh:
             return int(self._rng.choice(fresh))
         if self.guided and self._rng.random() >= self.explore_prob:
-            dist = distance_from(view.obstacles, view.position)
+            dist = distance_from(view.obstacles, view.position, until=unexplored)
             target = nearest_cell(dist, unexplored)
             if target is not None:
                 step = first_step(dist, view.position, target)

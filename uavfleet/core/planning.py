@@ -163,7 +163,8 @@ def nearest_frontier(
     cell: tuple[int, int],
 ) -> Cell | None:
     """The nearest unexplored free cell from ``cell`` (the paper's frontier guidance target)."""
-    return nearest_cell(distance_from(obstacles, cell), ~explored & ~obstacles)
+    unexplored = ~explored & ~obstacles
+    return nearest_cell(distance_from(obstacles, cell, until=unexplored), unexplored)
 
 
 def step_downhill(dist: npt.NDArray[np.int32], cell: tuple[int, int]) -> Action:
