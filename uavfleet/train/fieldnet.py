@@ -102,13 +102,13 @@ class FieldNet(nn.Module):
             raise ValueError(f"crop {crop} must be odd and at least 5")
         self.radius = rad = crop // 2
         self.plan_chunk = PLAN_CHUNK
-        # Constants of the crop (not weights: kept out of the state dict): the padding value of
-        # each planned plane (obstacle 1, distances unreachable at run time, else 0), the
-        # window's rows and columns, and the flat crop cells of WAIT, UP, DOWN, LEFT, RIGHT.
-        # The fill is ``fill + far * H * W``; ``offsets`` are the window's rows (and columns)
-        # relative to the agent's; ``grid_planes`` the observation's channels the crop copies
-        # (obstacle, teammates, explored, visitation); ``read_planes`` the crop planes each move
-        # reads as it is (teammate distance, visitation, explored, teammates, unexplored, mine).
+        # Constants of the crop (not weights: kept out of the state dict): each planned plane's
+        # padding value is ``fill + far * H * W`` (obstacle 1, distances unreachable, else 0);
+        # ``offsets`` are the window's rows (and columns) relative to the agent's;
+        # ``grid_planes`` the observation's channels the crop copies (obstacle, teammates,
+        # explored, visitation); ``read_planes`` the crop planes each move reads as it is
+        # (teammate distance, visitation, explored, unexplored, mine); ``cand`` the
+        # flat crop cells of WAIT, UP, DOWN, LEFT, RIGHT.
         fill = torch.zeros(1, CROP_CHANNELS + 2, 1)
         fill[0, 0] = 1.0
         far = torch.zeros(1, CROP_CHANNELS + 2, 1)

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from uavfleet.argtypes import non_negative_int, positive_int
+from uavfleet.argtypes import non_negative_int, out_file, positive_int
 from uavfleet.core.scenario import Scenario, generate_scenario, save_suite
 
 
@@ -70,7 +70,10 @@ def main() -> None:
     parser.add_argument("--seed", type=non_negative_int, default=40_000)
     parser.add_argument("--temperatures", default="1.0,0.5,0.3")
     parser.add_argument(
-        "--write-suite", type=Path, metavar="FILE", help="write the maps as a suite file and stop"
+        "--write-suite",
+        type=out_file,
+        metavar="FILE",
+        help="write the maps as a suite file and stop",
     )
     args = parser.parse_args()
     scenarios = validation_scenarios(args.maps, args.seed)
